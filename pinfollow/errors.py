@@ -1,0 +1,99 @@
+"""Exceptions raised on purpose by pinfollow.
+
+Every error a user can cause (a bad config, an unknown name, an unreadable model, a
+faulty measurement) is a :class:`PinfollowError`, so callers can catch them all at once
+and the command line can print them without a traceback.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable
+
+
+def suggest(name: str, valid: Iterable[str], n: int = 3) -> str:
+    """Return a "did you mean" phrase for ``name`` among ``valid`` names, or ``""``."""
+    close = difflib.get_close_matches(name, list(valid), n=n, cutoff=0.5)
+    if not close:
+        return ""
+    return " Did you mean " + " or ".join(repr(c) for c in close) + "?"
+
+
+def _listing(valid: Iterable[str], limit: int = 40) -> str:
+    names = list(valid)
+    shown = ", ".join(names[:limit])
+    if len(names) > limit:
+        shown += f", ... ({len(names) - limit} more)"
+    return shown
+
+
+class PinfollowError(Exception):
+    """Base class of every error pinfollow raises on purpose."""
+
+
+class ConfigError(PinfollowError, ValueError):
+    """A configuration value is missing, of the wrong type or out of range.
+
+    Attributes:
+        file: The config file, or ``None`` for a config given as a dict.
+        key: Dotted path of the offending key (``"follower.alpha"``), or ``None``.
+        problem: What is wrong and what was expected.
+    """
+
+    def __init__(self, problem: str, key: str | None = None, file: str | None = None):
+        self.problem = problem
+        self.key = key
+        self.file = file
+        where = []
+        if file:
+            where.append(str(file))
+        if key:
+            where.append(key)
+        prefix = ": ".join(where)
+        super().__init__(f"{prefix}: {problem}" if prefix else problem)
+
+    def located(self, key: str | None = None, file: str | None = None) -> ConfigError:
+        """Return a copy with the file and key filled in where they were unknown."""
+        err = type(self)(self.problem, key=self.key or key, file=self.file or file)
+        err.__cause__ = self.__cause__
+        return err
+
+
+class ModelError(PinfollowError):
+    """A robot model cannot be found, read or built."""
+
+
+class UnknownJointError(PinfollowError, KeyError):
+    """A joint name is not in the model.
+
+    Attributes:
+        name: The unknown name.
+        valid: The joint names of the model.
+    """
+
+    def __init__(self, name: str, valid: Iterable[str], what: str = "joint"):
+        self.name = name
+        self.valid = list(valid)
+        self.message = (
+            f"unknown {what} {name!r}.{suggest(name, self.valid)} "
+            f"Valid {what}s: {_listing(self.valid)}"
+        )
+        super().__init__(self.message)
+
+    def __str__(self) -> str:
+        return self.message
+
+
+class UnknownFrameError(UnknownJointError):
+    """A frame name is not in the model."""
+
+    def __init__(self, name: str, valid: Iterable[str]):
+        super().__init__(name, valid, what="frame")
+
+
+class PartitionError(PinfollowError, ValueError):
+    """The leader/follower split of the joints is not valid."""
+
+
+class MeasurementError(PinfollowError, ValueError):
+    """A measurement given to a real-time follower cannot be used."""

@@ -1,0 +1,254 @@
+"""Robot models: URDF → Pinocchio model, with package dirs, free-flyer root and locked joints.
+
+A :class:`Robot` holds a Pinocchio ``Model`` (after joints were locked), and the visual
+model only when it was asked for. Models are read by Pinocchio's strict URDF parser; a
+file it rejects raises :class:`~pinfollow.errors.ModelError` naming the file and, where
+the parser said why, the reason.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import tempfile
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import ModelError, UnknownJointError
+
+#: Folder of the models that ship with pinfollow.
+BUNDLED_URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
+if not BUNDLED_URDF_DIR.is_dir():  # installed as a wheel: the data package pinfollow.urdf
+    BUNDLED_URDF_DIR = Path(__file__).resolve().parent / "urdf"
+
+
+@dataclass
+class Robot:
+    """A kinematic model ready for the controller.
+
+    Attributes:
+        model: The Pinocchio model, locked joints already removed.
+        urdf_path: The URDF file the model was read from.
+        visual_model: The visual geometry model, or ``None`` when not asked for.
+        locked: The joints removed from the model and the values they are held at
+            (configuration vectors of the joint, length nq of the joint).
+        package_dirs: Folders searched for ``package://`` meshes.
+    """
+
+    model: pin.Model
+    urdf_path: Path
+    visual_model: pin.GeometryModel | None = None
+    locked: dict[str, np.ndarray] = field(default_factory=dict)
+    package_dirs: list[Path] = field(default_factory=list)
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Names of the model's joints, in model order, without ``universe``."""
+        return [str(n) for n in self.model.names[1:]]
+
+    @property
+    def frame_names(self) -> list[str]:
+        """Names of every frame of the model."""
+        return [str(f.name) for f in self.model.frames]
+
+    def joint_id(self, name: str) -> int:
+        """Index of joint ``name`` in the model; :class:`UnknownJointError` if absent."""
+        if not self.model.existJointName(name):
+            raise UnknownJointError(name, self.joint_names)
+        return int(self.model.getJointId(name))
+
+    def neutral(self) -> np.ndarray:
+        """The neutral configuration of the model."""
+        return pin.neutral(self.model)
+
+
+@contextlib.contextmanager
+def _captured_stderr() -> Iterator[list[str]]:
+    """Capture what C++ code writes to file descriptor 2 (urdfdom writes its reasons there)."""
+    out: list[str] = []
+    try:
+        fd = os.dup(2)
+    except OSError:  # no stderr at all
+        yield out
+        return
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield out
+        finally:
+            os.dup2(fd, 2)
+            os.close(fd)
+            tmp.seek(0)
+            out.append(tmp.read().decode("utf-8", "replace"))
+
+
+def _parser_reason(text: str) -> str:
+    """The first "Error: ..." line urdfdom printed, without its source location."""
+    lines = [ln.strip() for ln in text.splitlines()]
+    reasons = [re.sub(r"^Error:\s*", "", ln) for ln in lines if ln.startswith("Error")]
+    return reasons[0] if reasons else ""
+
+
+def joint_configuration(model: pin.Model, joint_id: int, value: float | Sequence[float]) -> np.ndarray:
+    """Configuration vector (length nq of the joint) for a joint value given by a user.
+
+    A scalar is an angle or a displacement: for a one-coordinate joint it is the value
+    itself, for a continuous joint (nq = 2, nv = 1) it becomes ``[cos, sin]``. A sequence
+    must have the joint's nq entries.
+
+    Raises:
+        ModelError: When the value does not fit the joint.
+    """
+    joint = model.joints[joint_id]
+    name = model.names[joint_id]
+    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    if arr.size == joint.nq:
+        return arr.copy()
+    if arr.size == 1 and joint.nq == 2 and joint.nv == 1:
+        return np.array([np.cos(arr[0]), np.sin(arr[0])])
+    raise ModelError(
+        f"joint {name!r} has {joint.nq} configuration coordinates; got {arr.size} value(s)"
+    )
+
+
+def resolve_urdf_path(spec: str | os.PathLike[str], base_dir: str | os.PathLike[str] | None) -> Path:
+    """Turn a model spec into a URDF file path.
+
+    ``spec`` is a path (relative paths are relative to ``base_dir``, the folder of the
+    config file) or the name of a bundled model (``sagittal_arm``). Named models of other
+    sources (``example-robot-data:ur5``) are resolved by :mod:`pinfollow.models`.
+
+    Raises:
+        ModelError: When no file can be found for ``spec``.
+    """
+    text = os.fspath(spec)
+    if ":" in text and not Path(text).exists() and not re.match(r"^[A-Za-z]:[\\/]", text):
+        from .models import resolve_named_model
+
+        return resolve_named_model(text)
+    path = Path(text).expanduser()
+    if not path.is_absolute() and base_dir is not None:
+        path = Path(base_dir) / path
+    if path.is_file():
+        return path.resolve()
+    if path.suffix == "" and (BUNDLED_URDF_DIR / f"{text}.urdf").is_file():
+        return (BUNDLED_URDF_DIR / f"{text}.urdf").resolve()
+    if path.exists():
+        raise ModelError(f"{path}: is not a file")
+    bundled = sorted(p.stem for p in BUNDLED_URDF_DIR.glob("*.urdf"))
+    raise ModelError(
+        f"{path}: URDF file not found. Bundled models: {', '.join(bundled)}"
+    )
+
+
+def load_robot(
+    urdf: str | os.PathLike[str],
+    *,
+    base_dir: str | os.PathLike[str] | None = None,
+    package_dirs: Sequence[str | os.PathLike[str]] = (),
+    free_flyer: bool = False,
+    locked: Mapping[str, float | Sequence[float]] | None = None,
+    with_visuals: bool = False,
+) -> Robot:
+    """Load a URDF into Pinocchio.
+
+    Args:
+        urdf: Path of the URDF file (relative to ``base_dir``) or a model name.
+        base_dir: Folder relative paths are taken from (the config file's folder).
+        package_dirs: Folders searched for ``package://`` mesh URIs (relative to
+            ``base_dir``). The URDF's own folder and its parents are always searched.
+        free_flyer: Give the model a free-flyer root joint (nq = 7, nv = 6).
+        locked: Joints to remove from the model, held at the given value
+            (see :func:`joint_configuration`), with ``pin.buildReducedModel``.
+        with_visuals: Also build the visual geometry model (meshes must be found).
+
+    Returns:
+        The loaded robot.
+
+    Raises:
+        ModelError: The file is missing, Pinocchio rejects it, or a mesh is missing.
+        UnknownJointError: A locked joint is not in the model.
+    """
+    path = resolve_urdf_path(urdf, base_dir)
+    dirs = [Path(base_dir) / d if base_dir and not Path(d).is_absolute() else Path(d) for d in package_dirs]
+    dirs += default_package_dirs(path)
+    with _captured_stderr() as err:
+        try:
+            if free_flyer:
+                model = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
+            else:
+                model = pin.buildModelFromUrdf(str(path))
+        except (ValueError, RuntimeError) as exc:
+            failure: Exception | None = exc
+        else:
+            failure = None
+    if failure is not None:
+        reason = _parser_reason(err[0] if err else "") or str(failure)
+        raise ModelError(f"{path}: Pinocchio cannot read this URDF: {reason}") from failure
+
+    visual = None
+    if with_visuals:
+        visual = _load_visuals(model, path, dirs)
+
+    locked_values: dict[str, np.ndarray] = {}
+    if locked:
+        model, visual, locked_values = _lock_joints(model, visual, locked)
+    return Robot(model=model, urdf_path=path, visual_model=visual, locked=locked_values, package_dirs=dirs)
+
+
+def default_package_dirs(urdf_path: Path) -> list[Path]:
+    """Folders from which ``package://NAME/...`` in ``urdf_path`` can be resolved.
+
+    For ``.../robots/ur_description/urdf/ur5.urdf`` these are the URDF's folder and its
+    ancestors up to four levels, which covers the usual ``NAME/urdf/file.urdf`` layouts.
+    """
+    parents = [urdf_path.parent, *list(urdf_path.parents)[1:5]]
+    return [p for p in parents if p.is_dir()]
+
+
+def _load_visuals(model: pin.Model, path: Path, dirs: list[Path]) -> pin.GeometryModel:
+    with _captured_stderr() as err:
+        try:
+            visual = pin.buildGeomFromUrdf(
+                model, str(path), pin.GeometryType.VISUAL, package_dirs=[str(d) for d in dirs]
+            )
+        except (ValueError, RuntimeError) as exc:
+            failure: Exception | None = exc
+        else:
+            failure = None
+    if failure is not None:
+        reason = str(failure).strip() or _parser_reason(err[0] if err else "")
+        raise ModelError(
+            f"{path}: cannot build the visual model: {reason} "
+            f"(searched package dirs: {', '.join(str(d) for d in dirs) or 'none'})"
+        ) from failure
+    return visual
+
+
+def _lock_joints(
+    model: pin.Model,
+    visual: pin.GeometryModel | None,
+    locked: Mapping[str, float | Sequence[float]],
+) -> tuple[pin.Model, pin.GeometryModel | None, dict[str, np.ndarray]]:
+    valid = [str(n) for n in model.names[1:]]
+    q_ref = pin.neutral(model)
+    ids = []
+    values: dict[str, np.ndarray] = {}
+    for name, value in locked.items():
+        if not model.existJointName(name):
+            raise UnknownJointError(name, valid)
+        jid = int(model.getJointId(name))
+        conf = joint_configuration(model, jid, value)
+        idx = model.joints[jid].idx_q
+        q_ref[idx : idx + conf.size] = conf
+        ids.append(jid)
+        values[name] = conf
+    if visual is not None:
+        reduced, (reduced_visual,) = pin.buildReducedModel(model, [visual], ids, q_ref)
+        return reduced, reduced_visual, values
+    return pin.buildReducedModel(model, ids, q_ref), None, values
