@@ -1,0 +1,177 @@
+"""The record of a run: time, configuration, velocities, task position and intent estimate.
+
+The CSV layout is a contract (one row per step ``k``, ``t_k = k·dt``; columns ``t``,
+``q.<joint>``, ``qdot.<joint>``, ``x.<axis>``, ``xdot.<axis>``, ``vF.<axis>``,
+``xd.<axis>``; a joint with several coordinates gets ``q.<joint>.<i>``). ``qdot``, ``xdot``
+and ``vF`` on row ``k`` are the values used over the step from ``t_k`` to ``t_{k+1}``.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import PinfollowError
+
+
+def coordinate_names(model: pin.Model, prefix: str, tangent: bool) -> list[str]:
+    """Column names of the configuration (``tangent=False``) or velocity coordinates."""
+    names = []
+    for jid in range(1, model.njoints):
+        joint = model.joints[jid]
+        n = joint.nv if tangent else joint.nq
+        name = str(model.names[jid])
+        if n == 1:
+            names.append(f"{prefix}.{name}")
+        else:
+            names.extend(f"{prefix}.{name}.{i}" for i in range(n))
+    return names
+
+
+@dataclass
+class Trajectory:
+    """Arrays recorded by the kinematic loop, one row per time step.
+
+    Attributes:
+        t: Time [s], shape (K,).
+        q: Configuration, shape (K, nq).
+        qdot: Tangent velocity commanded over the step, shape (K, nv).
+        x: Task position [m], shape (K, m).
+        xdot: Task velocity ``J q̇`` over the step [m/s], shape (K, m).
+        v_F: The follower's intent estimate used over the step [m/s], shape (K, m).
+        x_d: The target held during the step [m], shape (K, m).
+        q_names: Column names of ``q`` (``q.<joint>`` ...).
+        qdot_names: Column names of ``qdot``.
+        axes: Names of the task axes (``["x", "z"]``).
+        extra: Further per-step columns (name → array of shape (K,)), written after the
+            contract's columns (for example conditioning figures).
+        info: Run facts that are not per-step (status, where a run stopped).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    x: np.ndarray
+    xdot: np.ndarray
+    v_F: np.ndarray
+    x_d: np.ndarray
+    q_names: list[str]
+    qdot_names: list[str]
+    axes: list[str]
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
+    info: dict[str, object] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+    @property
+    def dt(self) -> float:
+        """The time step [s] (0 for a run of one step)."""
+        return float(self.t[1] - self.t[0]) if len(self) > 1 else 0.0
+
+    def columns(self) -> list[str]:
+        """CSV column names, in the contract's order."""
+        ax = self.axes
+        cols = ["t", *self.q_names, *self.qdot_names]
+        for prefix in ("x", "xdot", "vF", "xd"):
+            cols += [f"{prefix}.{a}" for a in ax]
+        return cols + list(self.extra)
+
+    def table(self) -> np.ndarray:
+        """All columns as one (K, C) array, in :meth:`columns` order."""
+        parts = [self.t[:, None], self.q, self.qdot, self.x, self.xdot, self.v_F, self.x_d]
+        parts += [np.asarray(v, dtype=float)[:, None] for v in self.extra.values()]
+        return np.hstack(parts)
+
+    def head(self, n: int) -> Trajectory:
+        """The first ``n`` steps."""
+        return Trajectory(
+            self.t[:n], self.q[:n], self.qdot[:n], self.x[:n], self.xdot[:n], self.v_F[:n],
+            self.x_d[:n], self.q_names, self.qdot_names, self.axes,
+            {k: v[:n] for k, v in self.extra.items()}, dict(self.info),
+        )
+
+    def write_csv(self, path: str | os.PathLike[str]) -> Path:
+        """Write the CSV atomically (a temporary file renamed into place)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+        try:
+            with os.fdopen(fd, "w", newline="") as fh:
+                writer = csv.writer(fh)
+                writer.writerow(self.columns())
+                for row in self.table():
+                    writer.writerow([repr(float(v)) for v in row])
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return path
+
+    @classmethod
+    def read_csv(cls, path: str | os.PathLike[str]) -> Trajectory:
+        """Read a CSV written by :meth:`write_csv`.
+
+        Raises:
+            PinfollowError: When the file is missing or lacks the contract's columns.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise PinfollowError(f"{path}: trajectory file not found")
+        with path.open(newline="") as fh:
+            reader = csv.reader(fh)
+            try:
+                header = next(reader)
+            except StopIteration:
+                raise PinfollowError(f"{path}: empty trajectory file") from None
+            rows = [r for r in reader if r]
+        try:
+            data = np.array(rows, dtype=float).reshape(len(rows), len(header))
+        except ValueError as exc:
+            raise PinfollowError(f"{path}: not a numeric trajectory table ({exc})") from exc
+        col = {name: i for i, name in enumerate(header)}
+        if "t" not in col:
+            raise PinfollowError(f"{path}: no 't' column; columns: {', '.join(header)}")
+
+        def group(prefix: str) -> list[str]:
+            return [h for h in header if h.startswith(prefix + ".")]
+
+        axes = [h.split(".", 1)[1] for h in group("x")]
+        q_names, qdot_names = group("q"), group("qdot")
+        known = {"t", *q_names, *qdot_names}
+        for prefix in ("x", "xdot", "vF", "xd"):
+            names = [f"{prefix}.{a}" for a in axes]
+            missing = [n for n in names if n not in col]
+            if missing:
+                raise PinfollowError(f"{path}: missing columns {', '.join(missing)}")
+            known.update(names)
+
+        def take(names: list[str]) -> np.ndarray:
+            return data[:, [col[n] for n in names]] if names else np.zeros((len(rows), 0))
+
+        return cls(
+            t=data[:, col["t"]].copy(),
+            q=take(q_names),
+            qdot=take(qdot_names),
+            x=take([f"x.{a}" for a in axes]),
+            xdot=take([f"xdot.{a}" for a in axes]),
+            v_F=take([f"vF.{a}" for a in axes]),
+            x_d=take([f"xd.{a}" for a in axes]),
+            q_names=q_names,
+            qdot_names=qdot_names,
+            axes=axes,
+            extra={h: data[:, col[h]].copy() for h in header if h not in known},
+        )
+
+    def metrics(self, delta: float = 0.02, n_targets: int | None = None) -> dict[str, float]:
+        """The paper's metrics of this run (SPEC "Metrics"); see :mod:`pinfollow.metrics`."""
+        from .metrics import compute_metrics
+
+        return compute_metrics(self, delta=delta, n_targets=n_targets)
+
