@@ -94,7 +94,9 @@ def _parser_reason(text: str) -> str:
     return reasons[0] if reasons else ""
 
 
-def joint_configuration(model: pin.Model, joint_id: int, value: float | Sequence[float]) -> np.ndarray:
+def joint_configuration(
+    model: pin.Model, joint_id: int, value: float | Sequence[float]
+) -> np.ndarray:
     """Configuration vector (length nq of the joint) for a joint value given by a user.
 
     A scalar is an angle or a displacement: for a one-coordinate joint it is the value
@@ -116,7 +118,9 @@ def joint_configuration(model: pin.Model, joint_id: int, value: float | Sequence
     )
 
 
-def resolve_urdf_path(spec: str | os.PathLike[str], base_dir: str | os.PathLike[str] | None) -> Path:
+def resolve_urdf_path(
+    spec: str | os.PathLike[str], base_dir: str | os.PathLike[str] | None
+) -> Path:
     """Turn a model spec into a URDF file path.
 
     ``spec`` is a path (relative paths are relative to ``base_dir``, the folder of the
@@ -141,9 +145,7 @@ def resolve_urdf_path(spec: str | os.PathLike[str], base_dir: str | os.PathLike[
     if path.exists():
         raise ModelError(f"{path}: is not a file")
     bundled = sorted(p.stem for p in BUNDLED_URDF_DIR.glob("*.urdf"))
-    raise ModelError(
-        f"{path}: URDF file not found. Bundled models: {', '.join(bundled)}"
-    )
+    raise ModelError(f"{path}: URDF file not found. Bundled models: {', '.join(bundled)}")
 
 
 def load_robot(
@@ -175,7 +177,10 @@ def load_robot(
         UnknownJointError: A locked joint is not in the model.
     """
     path = resolve_urdf_path(urdf, base_dir)
-    dirs = [Path(base_dir) / d if base_dir and not Path(d).is_absolute() else Path(d) for d in package_dirs]
+    dirs = [
+        Path(base_dir) / d if base_dir and not Path(d).is_absolute() else Path(d)
+        for d in package_dirs
+    ]
     dirs += default_package_dirs(path)
     with _captured_stderr() as err:
         try:
@@ -198,7 +203,9 @@ def load_robot(
     locked_values: dict[str, np.ndarray] = {}
     if locked:
         model, visual, locked_values = _lock_joints(model, visual, locked)
-    return Robot(model=model, urdf_path=path, visual_model=visual, locked=locked_values, package_dirs=dirs)
+    return Robot(
+        model=model, urdf_path=path, visual_model=visual, locked=locked_values, package_dirs=dirs
+    )
 
 
 def default_package_dirs(urdf_path: Path) -> list[Path]:

@@ -1,0 +1,258 @@
+"""Follower agents: the intent filter of eq. 6 and the paper's comparison conditions.
+
+Every follower has the same real-time interface, used alike by a hardware loop and by
+:func:`pinfollow.simulate`::
+
+    follower.reset()
+    qdot_F = follower.step(q, xdot, dt)      # at every tick
+
+``q`` is the measured configuration, ``xdot`` the task velocity observed over the last
+tick (``None`` at the first tick, when nothing was observed yet) and ``dt`` the length
+of that tick [s]. The result is the follower's tangent velocity (n − l,).
+
+The paper's conditions (section V): PC = :class:`IntentFilterFollower` (eq. 6),
+PC-S = the same without its null-space term, PC-N = the same with ``v_F = 0``,
+FE = :class:`FixedFollower`, SS = :class:`LinearSynergyFollower`,
+HC = :class:`CentralizedFollower` (knows ``v_L``, eq. 4).
+"""
+
+from __future__ import annotations
+
+import abc
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import MeasurementError, PinfollowError
+from .inverse import DEFAULT_DAMPING, Damping, WeightedInverse
+from .kinematics import TaskKinematics
+from .partition import JointPartition
+from .posture import Posture
+from .task import FrameTask
+
+
+class Follower(abc.ABC):
+    """Base of the followers: holds the kinematics, the posture and the intent estimate.
+
+    Attributes:
+        v_F: The follower's current estimate of the leader's intended task velocity (m,).
+        knows_target: ``True`` for a follower that is told the target (centralized).
+    """
+
+    knows_target = False
+
+    def __init__(
+        self,
+        model: pin.Model,
+        partition: JointPartition,
+        task: FrameTask,
+        posture: Posture,
+        v_F0: np.ndarray | None = None,
+    ):
+        self.model = model
+        self.partition = partition
+        self.task = task
+        self.posture = posture
+        self.kinematics = TaskKinematics(model, partition, task)
+        m = task.dim
+        self.v_F0 = np.zeros(m) if v_F0 is None else np.array(v_F0, dtype=float).reshape(m)
+        self.v_F = self.v_F0.copy()
+        self._nq, self._nv = model.nq, model.nv
+
+    def reset(self) -> None:
+        """Forget what was observed: ``v_F`` back to its initial value."""
+        self.v_F = self.v_F0.copy()
+
+    def check_measurement(self, q: np.ndarray, xdot: np.ndarray | None, dt: float) -> None:
+        """Reject measurements that cannot be used (wrong size, NaN/inf, ``dt ≤ 0``)."""
+        if q.shape != (self._nq,) or not np.all(np.isfinite(q)):
+            raise MeasurementError(f"q must be {self._nq} finite numbers; got {q!r}")
+        if xdot is not None and (xdot.shape != self.v_F.shape or not np.all(np.isfinite(xdot))):
+            raise MeasurementError(f"xdot must be {self.v_F.size} finite numbers; got {xdot!r}")
+        if xdot is not None and not (dt > 0 and np.isfinite(dt)):
+            raise MeasurementError(f"dt must be a positive number of seconds; got {dt!r}")
+
+    @abc.abstractmethod
+    def step(
+        self,
+        q: np.ndarray,
+        xdot: np.ndarray | None,
+        dt: float,
+        qdot: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """One real-time tick: measurements in, follower tangent velocity out.
+
+        Args:
+            q: Measured configuration (nq,).
+            xdot: Task velocity observed over the last tick (m,) [m/s], ``None`` at the
+                first tick.
+            dt: Duration of the last tick [s].
+            qdot: Measured joint velocity (nv,), used only by followers that need the
+                leader's joint velocity (linear synergy).
+
+        Returns:
+            The follower's tangent velocity (n − l,).
+        """
+
+
+class IntentFilterFollower(Follower):
+    """The proposed follower, eq. 6 lines 2–3.
+
+    ``v̇_F = −α (v_F − ẋ)`` (explicit Euler over the last tick), then
+    ``q̇_F = J_F# v_F + N_F q̂̇`` with the follower's own W. With ``use_synergy=False``
+    the estimate is held at zero (PC-N); with ``use_nullspace=False`` the posture term is
+    dropped (PC-S).
+
+    Args:
+        weights: The follower's assumption of W over the active joints (n,).
+        alpha: α, the estimation rate [1/s], > 0.
+        damping: Damping near singular tasks.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        partition: JointPartition,
+        task: FrameTask,
+        posture: Posture,
+        weights: np.ndarray,
+        alpha: float,
+        *,
+        use_synergy: bool = True,
+        use_nullspace: bool = True,
+        damping: Damping = DEFAULT_DAMPING,
+        v_F0: np.ndarray | None = None,
+    ):
+        super().__init__(model, partition, task, posture, v_F0)
+        if not (alpha > 0 and np.isfinite(alpha)):
+            raise PinfollowError(f"alpha must be a positive number; got {alpha!r}")
+        self.alpha = float(alpha)
+        self.use_synergy = use_synergy
+        self.use_nullspace = use_nullspace
+        self.inverse = WeightedInverse(weights, damping)
+        if not use_synergy:
+            self.v_F0 = np.zeros(task.dim)
+            self.v_F = self.v_F0.copy()
+        self._active = partition.active_idx
+        self._follower = partition.follower_slice
+
+    def update_estimate(self, xdot: np.ndarray, dt: float) -> None:
+        """``v_F ← v_F − dt·α·(v_F − ẋ)``: explicit Euler of eq. 6 line 3."""
+        if self.use_synergy:
+            self.v_F = self.v_F - (dt * self.alpha) * (self.v_F - xdot)
+
+    def step(self, q, xdot, dt, qdot=None):  # noqa: D102 (documented in Follower)
+        self.check_measurement(q, xdot, dt)
+        if xdot is not None:
+            self.update_estimate(xdot, dt)
+        _, J = self.kinematics.evaluate(q)
+        hat = self.posture.velocity(q)[self._active] if self.use_nullspace else None
+        return self.inverse.solve(J, self.v_F, hat)[self._follower]
+
+
+class CentralizedFollower(Follower):
+    """The follower of the centralized solution (HC): it knows ``v_L`` (eq. 4).
+
+    ``q̇_F = [J# v_L + N q̂̇]_F`` with ``v_L = −γ (x − x_d)``; :meth:`set_target` tells it
+    the target. ``v_F`` reports the ``v_L`` it used.
+    """
+
+    knows_target = True
+
+    def __init__(
+        self,
+        model: pin.Model,
+        partition: JointPartition,
+        task: FrameTask,
+        posture: Posture,
+        weights: np.ndarray,
+        gain: float,
+        *,
+        damping: Damping = DEFAULT_DAMPING,
+    ):
+        super().__init__(model, partition, task, posture)
+        self.gain = float(gain)
+        self.inverse = WeightedInverse(weights, damping)
+        self.target = np.zeros(task.dim)
+        self._active = partition.active_idx
+        self._follower = partition.follower_slice
+
+    def set_target(self, x_d: np.ndarray) -> None:
+        """The target the leader is reaching for (m,) [m]."""
+        self.target = np.asarray(x_d, dtype=float)
+
+    def step(self, q, xdot, dt, qdot=None):  # noqa: D102
+        self.check_measurement(q, xdot, dt)
+        x, J = self.kinematics.evaluate(q)
+        self.v_F = -self.gain * (x - self.target)
+        hat = self.posture.velocity(q)[self._active]
+        return self.inverse.solve(J, self.v_F, hat)[self._follower]
+
+
+class FixedFollower(Follower):
+    """FE: the follower joints do not move."""
+
+    def step(self, q, xdot, dt, qdot=None):  # noqa: D102
+        self.check_measurement(q, xdot, dt)
+        return np.zeros(self.partition.n_follower)
+
+    def linear_map(self) -> np.ndarray:
+        """``S`` with ``q̇_F = S q̇_L``: zero (what an aware leader plans with)."""
+        return np.zeros((self.partition.n_follower, self.partition.n_leader))
+
+
+class LinearSynergyFollower(Follower):
+    """SS: a linear joint synergy ``q̇_F = S q̇_L`` (the paper: ``q̇_3 = q̇_2``).
+
+    ``q̇_L`` is the measured leader joint velocity (``qdot`` of :meth:`step`); without a
+    measurement it is the finite difference of the last two configurations.
+
+    Args:
+        synergy: ``S``, shape (n − l) × l.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        partition: JointPartition,
+        task: FrameTask,
+        posture: Posture,
+        synergy: np.ndarray,
+    ):
+        super().__init__(model, partition, task, posture)
+        S = np.array(synergy, dtype=float)
+        shape = (partition.n_follower, partition.n_leader)
+        if S.shape != shape or not np.all(np.isfinite(S)):
+            raise PinfollowError(f"synergy matrix must be finite with shape {shape}; got {S.shape}")
+        self.synergy = S
+        self._q_prev: np.ndarray | None = None
+
+    def reset(self) -> None:  # noqa: D102
+        super().reset()
+        self._q_prev = None
+
+    def linear_map(self) -> np.ndarray:
+        """``S`` with ``q̇_F = S q̇_L`` (what an aware leader plans with)."""
+        return self.synergy
+
+    def step(self, q, xdot, dt, qdot=None):  # noqa: D102
+        self.check_measurement(q, xdot, dt)
+        if qdot is not None:
+            qdot_L = np.asarray(qdot, dtype=float)[self.partition.leader_idx]
+        elif self._q_prev is not None and dt > 0:
+            qdot_L = pin.difference(self.model, self._q_prev, q)[self.partition.leader_idx] / dt
+        else:
+            qdot_L = np.zeros(self.partition.n_leader)
+        self._q_prev = np.array(q, dtype=float)
+        return self.synergy @ qdot_L
+
+
+#: Follower types of the config (``follower.type``) and the paper's condition names.
+FOLLOWER_TYPES = {
+    "intent-filter": "PC",
+    "synergy-only": "PC-S",
+    "nullspace-only": "PC-N",
+    "fixed": "FE",
+    "linear-synergy": "SS",
+    "centralized": "HC",
+}

@@ -1,0 +1,224 @@
+"""Weighted inverse kinematics: pseudo-inverse, null space and the centralized solution.
+
+Eq. 4–5 of the paper: ``J# = W⁻¹Jᵀ(JW⁻¹Jᵀ)⁻¹``, ``N = I − J#J`` and
+``q̇* = J# v + N q̂̇``, the minimiser of ``½(q̇ − q̂̇)ᵀW(q̇ − q̂̇)`` subject to ``J q̇ = v``.
+
+``W`` is diagonal, given as a weight vector ``w ≥ 0`` (``inf`` allowed):
+
+* all weights positive and finite: the closed form above, with the small SPD solve
+  ``(JW⁻¹Jᵀ) y = r`` done in closed form for m ≤ 3;
+* zero weights: the limit ``w → 0``. The KKT system of the constrained least squares,
+  ``[[W, Jᵀ], [J, 0]] [Δ; μ] = [0; r]``, is solved with its pseudo-inverse, which is
+  exact when the system is regular and, when several zero-weight joints leave the
+  solution undetermined, picks the minimum-norm motion of those joints — the limit of
+  equal small weights on them;
+* infinite weights: the joint does not move (its rows of ``J#`` and ``N`` are zero).
+
+Damping (damped least squares) acts only where the solved matrix is near-singular: with
+``σ`` the smallest eigenvalue of ``JW⁻¹Jᵀ`` (of ``JJᵀ`` on the KKT path) and ``ε`` the
+threshold, ``λ² = λ²_max (1 − (σ/ε)²)`` is added for ``σ < ε`` and nothing otherwise, so
+away from singularities the null space is exact (``J N = 0``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import PinfollowError
+
+#: Default threshold ε on the smallest eigenvalue below which damping starts.
+DEFAULT_SINGULAR_THRESHOLD = 1e-4
+#: Default largest damping λ²_max (reached at an exact singularity).
+DEFAULT_MAX_DAMPING = 1e-4
+
+
+@dataclass(frozen=True)
+class Damping:
+    """Smooth damping near singularities.
+
+    Attributes:
+        threshold: ε: no damping while the smallest eigenvalue σ ≥ ε.
+        max_damping: λ²_max: the damping added at σ = 0.
+    """
+
+    threshold: float = DEFAULT_SINGULAR_THRESHOLD
+    max_damping: float = DEFAULT_MAX_DAMPING
+
+    def __post_init__(self) -> None:
+        if not (self.threshold >= 0 and self.max_damping >= 0):
+            raise PinfollowError("damping threshold and max_damping must be >= 0")
+
+    def factor(self, sigma: float) -> float:
+        """λ² for a smallest eigenvalue ``sigma``."""
+        if sigma >= self.threshold or self.threshold == 0:
+            return 0.0
+        ratio = max(sigma, 0.0) / self.threshold
+        return self.max_damping * (1.0 - ratio * ratio)
+
+
+NO_DAMPING = Damping(threshold=0.0, max_damping=0.0)
+DEFAULT_DAMPING = Damping()
+
+
+def smallest_eigenvalue(A: np.ndarray) -> float:
+    """Smallest eigenvalue of a small symmetric matrix (closed form for m ≤ 2)."""
+    m = A.shape[0]
+    if m == 1:
+        return float(A[0, 0])
+    if m == 2:
+        a, b, c = float(A[0, 0]), float(A[0, 1]), float(A[1, 1])
+        half_tr = 0.5 * (a + c)
+        return half_tr - math.sqrt(max(0.25 * (a - c) ** 2 + b * b, 0.0))
+    return float(np.linalg.eigvalsh(A)[0])
+
+
+def solve_spd(A: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Solve ``A y = r`` for a small symmetric positive definite ``A``.
+
+    m ≤ 3 in closed form (Cramer's rule on Python floats, no LAPACK call overhead),
+    larger with ``np.linalg.solve``.
+    """
+    m = A.shape[0]
+    if m == 1:
+        return np.array([r[0] / A[0, 0]])
+    if m == 2:
+        a, b, c = float(A[0, 0]), float(A[0, 1]), float(A[1, 1])
+        r0, r1 = float(r[0]), float(r[1])
+        det = a * c - b * b
+        return np.array([(c * r0 - b * r1) / det, (a * r1 - b * r0) / det])
+    if m == 3:
+        (a, b, c), (_, d, e), (_, _, f) = A.tolist()
+        r0, r1, r2 = float(r[0]), float(r[1]), float(r[2])
+        # cofactors of the symmetric matrix [[a b c] [b d e] [c e f]]
+        c00, c01, c02 = d * f - e * e, c * e - b * f, b * e - c * d
+        c11, c12, c22 = a * f - c * c, b * c - a * e, a * d - b * b
+        det = a * c00 + b * c01 + c * c02
+        return np.array(
+            [
+                (c00 * r0 + c01 * r1 + c02 * r2) / det,
+                (c01 * r0 + c11 * r1 + c12 * r2) / det,
+                (c02 * r0 + c12 * r1 + c22 * r2) / det,
+            ]
+        )
+    return np.linalg.solve(A, r)
+
+
+class WeightedInverse:
+    """Weighted inverse kinematics with fixed diagonal weights (eq. 4–5).
+
+    Build it once per agent (the weights are classified once), then call
+    :meth:`solve` at every step, or :meth:`matrices` for ``J#`` and ``N`` themselves.
+
+    Args:
+        weights: Diagonal of ``W`` over the columns of ``J`` (n,), each ≥ 0 or ``inf``.
+        damping: Damping near singularities (:class:`Damping`).
+    """
+
+    def __init__(self, weights: np.ndarray, damping: Damping = DEFAULT_DAMPING):
+        w = np.array(weights, dtype=float).reshape(-1)
+        if w.size == 0:
+            raise PinfollowError("weights must not be empty")
+        if np.any(np.isnan(w)) or np.any(w < 0):
+            raise PinfollowError(f"weights must be >= 0 (inf allowed); got {w.tolist()}")
+        self.weights = w
+        self.damping = damping
+        self.n = int(w.size)
+        self.moving = np.flatnonzero(np.isfinite(w))
+        self.zero = bool(np.any(w[self.moving] == 0))
+        self.all_moving = self.moving.size == self.n
+        wm = w[self.moving]
+        self._inv_w = np.where(wm > 0, 1.0 / np.where(wm > 0, wm, 1.0), 0.0)
+        self._w_moving = wm
+        #: λ² used in the last call (0 when undamped) and σ of the last call.
+        self.last_damping = 0.0
+        self.last_sigma = math.inf
+
+    def _reduced(self, J: np.ndarray) -> np.ndarray:
+        return J if self.all_moving else J[:, self.moving]
+
+    def solve(self, J: np.ndarray, v: np.ndarray, qdot_hat: np.ndarray | None = None) -> np.ndarray:
+        """Joint velocity ``J# v + N q̂̇`` (eq. 4), shape (n,).
+
+        Args:
+            J: Task Jacobian over the weighted columns (m × n).
+            v: Desired task velocity (m,).
+            qdot_hat: Preferred joint velocity (n,), or ``None`` for zero.
+        """
+        Jm = self._reduced(J)
+        if qdot_hat is None:
+            hat_m = None
+            r = v
+        else:
+            hat_m = qdot_hat if self.all_moving else qdot_hat[self.moving]
+            r = v - Jm @ hat_m
+        delta = self._delta(Jm, r)
+        out_m = delta if hat_m is None else hat_m + delta
+        if self.all_moving:
+            return out_m
+        out = np.zeros(self.n)
+        out[self.moving] = out_m
+        return out
+
+    def _delta(self, Jm: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """Δ minimising ½ΔᵀWΔ subject to JΔ = r (damped near singularities)."""
+        if Jm.shape[1] == 0:
+            self.last_sigma, self.last_damping = 0.0, self.damping.max_damping
+            return np.zeros(0)
+        if not self.zero:
+            JWinv = Jm * self._inv_w
+            A = JWinv @ Jm.T
+            sigma = smallest_eigenvalue(A)
+            lam2 = self.damping.factor(sigma)
+            self.last_sigma, self.last_damping = sigma, lam2
+            if lam2 > 0.0:
+                A = A + lam2 * np.eye(A.shape[0])
+            elif sigma <= 0.0:
+                return JWinv.T @ (np.linalg.pinv(A) @ r)
+            return JWinv.T @ solve_spd(A, r)
+        return self._kkt_operator(Jm) @ r
+
+    def _kkt_operator(self, Jm: np.ndarray) -> np.ndarray:
+        """The block ``B`` of the KKT pseudo-inverse with ``Δ = B r`` (n_moving × m)."""
+        m, n = Jm.shape
+        sigma = smallest_eigenvalue(Jm @ Jm.T)
+        lam2 = self.damping.factor(sigma)
+        self.last_sigma, self.last_damping = sigma, lam2
+        M = np.zeros((n + m, n + m))
+        M[:n, :n] = np.diag(self._w_moving)
+        M[:n, n:] = Jm.T
+        M[n:, :n] = Jm
+        M[n:, n:] = -lam2 * np.eye(m)
+        return np.linalg.pinv(M)[:n, n:]
+
+    def matrices(self, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``J#`` (n × m) and ``N = I − J#J`` (n × n), eq. 5, with this W.
+
+        Rows of joints with infinite weight are zero in both (they do not move).
+        """
+        Jm = self._reduced(J)
+        m = J.shape[0]
+        if self.zero:
+            Bm = self._kkt_operator(Jm)
+        else:
+            Bm = (
+                np.column_stack([self._delta(Jm, e) for e in np.eye(m)])
+                if m
+                else np.zeros((Jm.shape[1], 0))
+            )
+        B = np.zeros((self.n, m))
+        B[self.moving] = Bm
+        J_moving = np.zeros_like(J, dtype=float)
+        J_moving[:, self.moving] = Jm
+        N = -B @ J_moving
+        N[self.moving, self.moving] += 1.0
+        return B, N
+
+
+def weighted_pseudoinverse(
+    J: np.ndarray, weights: np.ndarray, damping: Damping = NO_DAMPING
+) -> tuple[np.ndarray, np.ndarray]:
+    """``J#`` and ``N`` of eq. 5 for diagonal weights (see :class:`WeightedInverse`)."""
+    return WeightedInverse(weights, damping).matrices(np.asarray(J, dtype=float))

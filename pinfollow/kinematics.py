@@ -1,0 +1,37 @@
+"""An agent's own view of the chain: its Pinocchio data, the task and the active columns."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from .partition import JointPartition
+from .task import FrameTask
+
+
+class TaskKinematics:
+    """Task position and the Jacobian of the moving joints, ``J = [J_L J_F]`` (eq. 1).
+
+    Each agent owns one (its own ``pin.Data``), as the follower would on hardware.
+
+    Args:
+        model: The Pinocchio model.
+        partition: Leader and follower joints; ``J``'s columns are ``partition.active_idx``.
+        task: The task frame and axes.
+    """
+
+    def __init__(self, model: pin.Model, partition: JointPartition, task: FrameTask):
+        self.model = model
+        self.data = model.createData()
+        self.partition = partition
+        self.task = task
+        self._rows = task.axis_index
+        self._cols = partition.active_idx
+
+    def evaluate(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Task position (m,) and ``J`` over the active joints (m × n) at ``q``."""
+        J6 = pin.computeFrameJacobian(
+            self.model, self.data, q, self.task.frame_id, pin.LOCAL_WORLD_ALIGNED
+        )
+        x = self.data.oMf[self.task.frame_id].translation[self._rows]
+        return x, J6[np.ix_(self._rows, self._cols)]

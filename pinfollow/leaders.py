@@ -1,0 +1,86 @@
+"""Leader agents: the model-based leader of eq. 6 line 1.
+
+A leader maps the state and its target to its own joint velocities::
+
+    qdot_L = leader.command(q, x_d, t)
+
+The paper's leader knows the task (``v_L = −γ (x − x_d)``, eq. 2) and solves the
+inverse kinematics with its own W. What it assumes about the follower is its own choice:
+
+* ``assumes="paper"``: the follower does its share of eq. 4, so the leader keeps its
+  rows of the centralized solution: ``q̇_L = J_L# v_L + N_L q̂̇`` (eq. 6 line 1);
+* ``assumes="aware"``: it plans with what the follower really does. For a follower that
+  is a linear map of the leader, ``q̇_F = S q̇_L`` (fixed: ``S = 0``; a linear synergy),
+  the task Jacobian seen by the leader is ``J_L + J_F S`` and it solves eq. 4 on its own
+  joints. Other followers are not a fixed map of ``q̇_L``; with them ``aware`` is
+  ``paper``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import PinfollowError
+from .inverse import DEFAULT_DAMPING, Damping, WeightedInverse
+from .kinematics import TaskKinematics
+from .partition import JointPartition
+from .posture import Posture
+from .task import FrameTask
+
+LEADER_ASSUMPTIONS = ("paper", "aware")
+
+
+class PaperLeader:
+    """The leader of eq. 6, line 1.
+
+    Args:
+        weights: The leader's W over the active joints (n,).
+        gain: γ of ``v_L = −γ (x − x_d)`` [1/s], > 0.
+        synergy: For ``assumes="aware"``: ``S`` with ``q̇_F = S q̇_L``, or ``None`` when
+            the follower is not a linear map of the leader (then ``aware`` = ``paper``).
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        partition: JointPartition,
+        task: FrameTask,
+        posture: Posture,
+        weights: np.ndarray,
+        gain: float,
+        *,
+        synergy: np.ndarray | None = None,
+        damping: Damping = DEFAULT_DAMPING,
+    ):
+        if not (gain > 0 and np.isfinite(gain)):
+            raise PinfollowError(f"the task gain must be a positive number; got {gain!r}")
+        self.partition = partition
+        self.posture = posture
+        self.gain = float(gain)
+        self.kinematics = TaskKinematics(model, partition, task)
+        self._active = partition.active_idx
+        weights = np.asarray(weights, dtype=float)
+        self.synergy = None if synergy is None else np.asarray(synergy, dtype=float)
+        if self.synergy is None:
+            self.inverse = WeightedInverse(weights, damping)
+        else:
+            self.inverse = WeightedInverse(weights[partition.leader_slice], damping)
+
+    def reset(self) -> None:
+        """The model-based leader has no state."""
+
+    def task_velocity(self, x: np.ndarray, x_d: np.ndarray) -> np.ndarray:
+        """``v_L = −γ (x − x_d)`` (eq. 2)."""
+        return -self.gain * (x - x_d)
+
+    def command(self, q: np.ndarray, x_d: np.ndarray, t: float) -> np.ndarray:
+        """The leader's tangent velocity (l,) at ``q`` reaching for ``x_d``."""
+        x, J = self.kinematics.evaluate(q)
+        v_L = self.task_velocity(x, x_d)
+        hat = self.posture.velocity(q)[self._active]
+        if self.synergy is None:
+            return self.inverse.solve(J, v_L, hat)[self.partition.leader_slice]
+        ls, fs = self.partition.leader_slice, self.partition.follower_slice
+        J_seen = J[:, ls] + J[:, fs] @ self.synergy
+        return self.inverse.solve(J_seen, v_L, hat[ls])

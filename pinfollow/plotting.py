@@ -1,0 +1,79 @@
+"""Figures of a run: task and joint trajectories (matplotlib, headless)."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .trajectory import Trajectory  # noqa: E402
+
+
+def plot_trajectory(
+    traj: Trajectory,
+    path: str | os.PathLike[str],
+    *,
+    leader: Sequence[str] = (),
+    follower: Sequence[str] = (),
+    title: str | None = None,
+) -> Path:
+    """Write a four-panel figure: task position vs target, error, joint positions, velocities.
+
+    Leader joints are drawn solid, follower joints dashed, other joints dotted.
+    """
+    path = Path(path)
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True, constrained_layout=True)
+    t = traj.t
+    ax = axes[0, 0]
+    for i, name in enumerate(traj.axes):
+        (line,) = ax.plot(t, traj.x[:, i], label=f"{name}")
+        ax.plot(t, traj.x_d[:, i], "--", color=line.get_color(), lw=1, alpha=0.7)
+    ax.set_ylabel("task position [m]")
+    ax.set_title("end effector (dashed: target)")
+    ax.legend(loc="best", fontsize=8)
+
+    ax = axes[0, 1]
+    err = np.linalg.norm(traj.x - traj.x_d, axis=1)
+    ax.semilogy(t, np.maximum(err, 1e-12), color="k", label="‖x − x_d‖")
+    vf = np.linalg.norm(traj.v_F, axis=1)
+    ax.semilogy(t, np.maximum(vf, 1e-12), color="tab:purple", lw=1, label="‖v_F‖ [m/s]")
+    ax.set_ylabel("task error [m]")
+    ax.set_title("task error and intent estimate")
+    ax.legend(loc="best", fontsize=8)
+
+    def style(col: str) -> str:
+        joint = col.split(".", 1)[1]
+        base = joint.rsplit(".", 1)[0]
+        if joint in leader or base in leader:
+            return "-"
+        if joint in follower or base in follower:
+            return "--"
+        return ":"
+
+    for ax, data, names, label in (
+        (axes[1, 0], traj.q, traj.q_names, "joint position [rad or m]"),
+        (axes[1, 1], traj.qdot, traj.qdot_names, "joint velocity [rad/s or m/s]"),
+    ):
+        shown = [i for i, c in enumerate(names) if style(c) != ":" or not (leader or follower)]
+        for i in shown:
+            ax.plot(t, data[:, i], style(names[i]), label=names[i].split(".", 1)[1])
+        ax.set_ylabel(label)
+        ax.set_xlabel("time [s]")
+        if len(shown) <= 12:
+            ax.legend(loc="best", fontsize=8)
+    axes[1, 0].set_title("joints (solid: leader, dashed: follower)")
+    axes[1, 1].set_title("joint velocities")
+    if title:
+        fig.suptitle(title)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
