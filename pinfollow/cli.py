@@ -78,6 +78,50 @@ def write_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+def write_partial(out: Path, exc: BaseException) -> bool:
+    """After a run failed halfway: write the rows it computed and where it stopped.
+
+    ``trajectory.csv`` gets the steps recorded before the failure, ``metrics.json`` the
+    metrics of those steps (when there are at least two) with ``status: "failed"``,
+    ``stopped_at_step``, ``stopped_at_time`` [s] and ``error``. Returns ``False`` when the
+    exception carries no partial trajectory.
+    """
+    partial = getattr(exc, "partial_trajectory", None)
+    if partial is None:
+        return False
+    partial.write_csv(out / "trajectory.csv")
+    metrics: dict = partial.metrics() if len(partial) >= 2 else {}
+    for key in ("status", "stopped_at_step", "stopped_at_time", "error"):
+        metrics[key] = partial.info[key]
+    write_json(out / "metrics.json", metrics)
+    print(
+        f"run stopped at step {partial.info['stopped_at_step']} "
+        f"(t = {partial.info['stopped_at_time']:g} s): {partial.info['error']}; "
+        f"wrote the {len(partial)} steps before it to {out}/trajectory.csv and "
+        f"status 'failed' to {out}/metrics.json",
+        file=sys.stderr,
+    )
+    return True
+
+
+def _report_safety(traj, metrics: dict) -> None:  # noqa: ANN001
+    """Print what the guard saw: faults, saturation, near-singular time and a stall."""
+    from .conditioning import stall_message
+
+    summary = traj.info.get("guard")
+    if summary:
+        faults = {k: summary[k] for k in ("q", "xdot", "dt", "dropped xdot", "command")}
+        faulty = ", ".join(f"{k} {v}" for k, v in faults.items() if v) or "none"
+        print(
+            f"  safety: {summary['saturated']} saturated step(s); faulty ticks: {faulty}; "
+            f"near-singular leader {metrics.get('time_near_leader_singularity', 0.0):.3g} s, "
+            f"task {metrics.get('time_near_task_singularity', 0.0):.3g} s"
+        )
+    message = stall_message(metrics)
+    if message:
+        print(f"warning: {message}")
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     """``pinfollow run``: simulate, then write trajectory.csv, metrics.json, config.yaml, trajectory.png."""
     from .config import dump_config, load_config
@@ -89,7 +133,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / path.stem
     out.mkdir(parents=True, exist_ok=True)
     write_text(out / "config.yaml", dump_config(scenario.config))
-    traj = simulate(scenario)
+    try:
+        traj = simulate(scenario)
+    except BaseException as exc:
+        write_partial(out, exc)
+        raise
     traj.write_csv(out / "trajectory.csv")
     metrics = traj.metrics()
     write_json(out / "metrics.json", metrics)
@@ -110,6 +158,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         for key in (f"mean_abs_q.{name}", f"mean_abs_qdot.{name}"):
             if key in metrics:
                 print(f"  {key:16s} {metrics[key]:.6g}")
+    _report_safety(traj, metrics)
     print(
         f"wrote {out}/trajectory.csv, metrics.json, config.yaml"
         + ("" if args.no_plot else ", trajectory.png")

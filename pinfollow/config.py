@@ -20,6 +20,7 @@ import numpy as np
 import yaml
 
 from .errors import ConfigError, PinfollowError, UnknownJointError, suggest
+from .conditioning import DEFAULT_STALL_WINDOW
 from .followers import (
     FOLLOWER_TYPES,
     CentralizedFollower,
@@ -28,8 +29,11 @@ from .followers import (
     IntentFilterFollower,
     LinearSynergyFollower,
 )
+from .guard import SATURATION_STRATEGIES, GuardedFollower, GuardSettings
 from .inverse import DEFAULT_MAX_DAMPING, DEFAULT_SINGULAR_THRESHOLD, Damping
 from .leaders import LEADER_ASSUMPTIONS, PaperLeader
+from .limits import JointLimits, joint_limits
+from .noise import MeasurementModel
 from .partition import JointPartition, tangent_vector
 from .posture import posture_from_names
 from .robot import Robot, joint_configuration, load_robot
@@ -63,8 +67,33 @@ SCHEMA: dict[str, dict[str, Any] | None] = {
         "synergy": dict,
         "initial_estimate": list,
     },
-    "simulation": {"dt": float, "duration": float, "initial": dict, "damping": dict},
+    "simulation": {
+        "dt": float,
+        "duration": float,
+        "initial": dict,
+        "damping": dict,
+        "measurement": dict,
+    },
+    "limits": {
+        "enabled": bool,
+        "position": dict,
+        "velocity": dict,
+        "margin": float,
+        "saturation": str,
+    },
+    "guard": {
+        "enabled": bool,
+        "max_consecutive_faults": int,
+        "max_dt_factor": float,
+        "range_tolerance": float,
+        "max_task_speed": float,
+        "task_speed_factor": float,
+        "singular_threshold": float,
+        "stall_window": float,
+    },
 }
+#: Keys of ``simulation.measurement`` (the simulated task-velocity sensor).
+MEASUREMENT_KEYS = ("noise", "bias", "delay", "dropout", "seed")
 LEADER_TYPES = ("paper",)
 
 
@@ -410,6 +439,14 @@ def build_scenario(
 
     _warn_conditions(ftype, fol, gain, posture.gains[partition.active_idx], file)
 
+    observed = _limits(r, cfg, model, partition, resolved)
+    if observed is not None:
+        _check_initial(r, q0, observed, initial)
+    follower, resolved["guard"] = _guard(r, cfg, follower, observed, partition, dt)
+    measurement = _measurement(r, sim.get("measurement"), task.dim, dt)
+    if measurement is not None:
+        resolved["simulation"]["measurement"] = copy.deepcopy(dict(sim["measurement"]))
+
     return Scenario(
         robot=robot,
         partition=partition,
@@ -422,6 +459,7 @@ def build_scenario(
         dt=dt,
         duration=duration,
         q0=q0,
+        measurement=measurement,
         config=resolved,
         source=Path(source) if source else None,
     )
@@ -536,6 +574,178 @@ def _damping(r: _Reader, value: Any) -> Damping:
             "simulation.damping.max", d.get("max", DEFAULT_MAX_DAMPING), minimum=0.0
         ),
     )
+
+
+def _flag(r: _Reader, key: str, value: Any, default: bool) -> bool:
+    if value is None:
+        return default
+    if not isinstance(value, bool):
+        raise r.error(key, f"expected true or false, got {_kind(value)}")
+    return value
+
+
+def _limits(
+    r: _Reader,
+    cfg: Mapping[str, Any],
+    model: Any,
+    partition: JointPartition,
+    resolved: dict[str, Any],
+) -> JointLimits | None:
+    """``limits:``: the URDF's limits of the active joints with overrides, or ``None`` if off."""
+    sec = r.section("limits", required=False)
+    enabled = _flag(r, "limits.enabled", sec.get("enabled"), True)
+    saturation = r.string(
+        "limits.saturation", sec.get("saturation", "redistribute"), SATURATION_STRATEGIES
+    )
+    active = partition.leader_names + partition.follower_names
+    position: dict[str, list[float]] = {}
+    for name, value in r.mapping("limits.position", sec.get("position") or {}).items():
+        key = f"limits.position.{name}"
+        _only_active(r, "limits.position", {name: value}, active)
+        if not isinstance(value, list) or len(value) != 2:
+            raise r.error(key, f"expected [lower, upper] (two numbers), got {_kind(value)}")
+        lo, hi = (r.number(key, v, allow_inf=True) for v in value)
+        if not lo <= hi:
+            raise r.error(key, f"expected lower <= upper, got [{lo:g}, {hi:g}]")
+        position[name] = [lo, hi]
+    velocity: dict[str, float] = {}
+    for name, value in r.mapping("limits.velocity", sec.get("velocity") or {}).items():
+        _only_active(r, "limits.velocity", {name: value}, active)
+        velocity[name] = r.number(f"limits.velocity.{name}", value, positive=True, allow_inf=True)
+    margin = r.number("limits.margin", sec.get("margin", 0.0), minimum=0.0)
+    resolved["limits"] = {
+        "enabled": enabled,
+        "position": position,
+        "velocity": velocity,
+        "margin": margin,
+        "saturation": saturation,
+    }
+    if not enabled:
+        return None
+    try:
+        return joint_limits(model, active, position, velocity, margin)
+    except PinfollowError as exc:
+        raise r.error("limits", str(exc)) from None
+
+
+def _check_initial(
+    r: _Reader, q0: np.ndarray, limits: JointLimits, initial: Mapping[str, Any]
+) -> None:
+    """The initial configuration must lie inside the position limits."""
+    for name in limits.violations(q0):
+        i = limits.names.index(name)
+        value = q0[limits.q_index[i]]
+        where = "simulation.initial." + name if name in initial else "simulation.initial"
+        raise r.error(
+            where,
+            f"expected {name} within its position limits [{limits.lower[i]:g}, "
+            f"{limits.upper[i]:g}] (URDF or limits.position), got {value:g}"
+            + ("" if name in initial else " (its neutral value; give an initial value)"),
+        )
+
+
+def _guard(
+    r: _Reader,
+    cfg: Mapping[str, Any],
+    follower: Follower,
+    observed: JointLimits | None,
+    partition: JointPartition,
+    dt: float,
+) -> tuple[Follower, dict[str, Any]]:
+    """``guard:`` wraps the follower in a :class:`GuardedFollower` (unless disabled)."""
+    sec = r.section("guard", required=False)
+    enabled = _flag(r, "guard.enabled", sec.get("enabled"), True)
+    n_faults = sec.get("max_consecutive_faults", 5)
+    if isinstance(n_faults, bool) or not isinstance(n_faults, int) or n_faults < 0:
+        raise r.error(
+            "guard.max_consecutive_faults", f"expected an integer >= 0, got {_kind(n_faults)}"
+        )
+    speed = sec.get("max_task_speed")
+    settings = GuardSettings(
+        nominal_dt=dt,
+        max_dt_factor=r.number("guard.max_dt_factor", sec.get("max_dt_factor", 5.0), minimum=1.0),
+        max_consecutive_faults=n_faults,
+        range_tolerance=r.number(
+            "guard.range_tolerance", sec.get("range_tolerance", 0.1), minimum=0.0, allow_inf=True
+        ),
+        max_task_speed=None
+        if speed is None
+        else r.number("guard.max_task_speed", speed, positive=True, allow_inf=True),
+        task_speed_factor=r.number(
+            "guard.task_speed_factor", sec.get("task_speed_factor", 2.0), minimum=1.0
+        ),
+        singular_threshold=r.number(
+            "guard.singular_threshold", sec.get("singular_threshold", 1e-3), minimum=0.0
+        ),
+        saturation=(cfg.get("limits") or {}).get("saturation", "redistribute"),
+        stall_window=r.number(
+            "guard.stall_window", sec.get("stall_window", DEFAULT_STALL_WINDOW), positive=True
+        ),
+    )
+    resolved = {
+        "enabled": enabled,
+        "max_consecutive_faults": n_faults,
+        "max_dt_factor": settings.max_dt_factor,
+        "range_tolerance": settings.range_tolerance,
+        "max_task_speed": settings.max_task_speed,
+        "task_speed_factor": settings.task_speed_factor,
+        "singular_threshold": settings.singular_threshold,
+        "stall_window": settings.stall_window,
+    }
+    if not enabled:
+        return follower, resolved
+    limits = None
+    if observed is not None:
+        n_l = partition.n_leader
+        limits = JointLimits(
+            names=observed.names[n_l:],
+            q_index=observed.q_index[n_l:].copy(),
+            lower=observed.lower[n_l:].copy(),
+            upper=observed.upper[n_l:].copy(),
+            velocity=observed.velocity[n_l:].copy(),
+            margin=observed.margin,
+        )
+    return GuardedFollower(follower, settings, limits=limits, observed=observed), resolved
+
+
+def _measurement(r: _Reader, value: Any, dim: int, dt: float) -> MeasurementModel | None:
+    """``simulation.measurement``: noise, bias, delay, dropout and seed of the ẋ sensor."""
+    if value is None:
+        return None
+    spec = r.mapping("simulation.measurement", value)
+    for k in spec:
+        if k not in MEASUREMENT_KEYS:
+            raise r.error(
+                f"simulation.measurement.{k}",
+                f"unknown key.{suggest(k, MEASUREMENT_KEYS)} Keys: {', '.join(MEASUREMENT_KEYS)}",
+            )
+
+    def per_axis(key: str, minimum: float | None) -> list[float]:
+        v = spec.get(key, 0.0)
+        full = f"simulation.measurement.{key}"
+        values = v if isinstance(v, list) else [v]
+        if len(values) not in (1, dim):
+            raise r.error(full, f"expected a number or {dim} numbers (one per task axis)")
+        return [r.number(full, x, minimum=minimum) for x in values]
+
+    seed = spec.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise r.error("simulation.measurement.seed", f"expected an integer >= 0, got {_kind(seed)}")
+    dropout = r.number("simulation.measurement.dropout", spec.get("dropout", 0.0), minimum=0.0)
+    if dropout >= 1:
+        raise r.error(
+            "simulation.measurement.dropout", f"expected a probability below 1, got {dropout:g}"
+        )
+    model = MeasurementModel(
+        dim,
+        dt,
+        noise=per_axis("noise", 0.0),
+        bias=per_axis("bias", None),
+        delay=r.number("simulation.measurement.delay", spec.get("delay", 0.0), minimum=0.0),
+        dropout=dropout,
+        seed=seed,
+    )
+    return None if model.is_identity else model
 
 
 def _synergy_matrix(r: _Reader, value: Any, partition: JointPartition) -> np.ndarray:

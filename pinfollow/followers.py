@@ -94,6 +94,51 @@ class Follower(abc.ABC):
             The follower's tangent velocity (n − l,).
         """
 
+    def command_holding(
+        self, q: np.ndarray, J: np.ndarray, held: np.ndarray, held_velocity: np.ndarray
+    ) -> np.ndarray | None:
+        """Hook for joint limits: this tick's command with some follower coordinates held.
+
+        Called after :meth:`step` at the same ``q``. Followers that solve eq. 4 re-solve
+        it with the held coordinates frozen (infinite weight) at ``held_velocity``, so the
+        other coordinates take over what they can; the others return ``None`` (they cannot
+        redistribute, and the caller clamps or scales instead).
+
+        Args:
+            q: The configuration of the last :meth:`step` (nq,).
+            J: Task Jacobian over the active joints at ``q`` (m × n).
+            held: Indices among the follower's coordinates (0 … n − l − 1) to hold.
+            held_velocity: The velocities they are held at (len(held),).
+
+        Returns:
+            The follower's tangent velocity (n − l,), or ``None``.
+        """
+        return None
+
+
+def _solve_holding(
+    follower: Follower,
+    inverse: WeightedInverse,
+    cache: dict[tuple[int, ...], WeightedInverse],
+    v: np.ndarray,
+    hat: np.ndarray | None,
+    J: np.ndarray,
+    held: np.ndarray,
+    held_velocity: np.ndarray,
+) -> np.ndarray:
+    """Eq. 4 with W's held follower columns set to ``inf``: ``J_free q̇_free = v − J_held q̇_held``."""
+    n_l = follower.partition.n_leader
+    cols = n_l + np.asarray(held, dtype=np.intp)
+    key = tuple(int(c) for c in cols)
+    frozen = cache.get(key)
+    if frozen is None:
+        w = inverse.weights.copy()
+        w[cols] = np.inf
+        frozen = cache[key] = WeightedInverse(w, inverse.damping)
+    out = frozen.solve(J, v - J[:, cols] @ held_velocity, hat)
+    out[cols] = held_velocity
+    return out[follower.partition.follower_slice]
+
 
 class IntentFilterFollower(Follower):
     """The proposed follower, eq. 6 lines 2–3.
@@ -149,6 +194,14 @@ class IntentFilterFollower(Follower):
         hat = self.posture.velocity(q)[self._active] if self.use_nullspace else None
         return self.inverse.solve(J, self.v_F, hat)[self._follower]
 
+    def command_holding(self, q, J, held, held_velocity):  # noqa: D102 (see Follower)
+        if not hasattr(self, "_held_cache"):
+            self._held_cache: dict[tuple[int, ...], WeightedInverse] = {}
+        hat = self.posture.velocity(q)[self._active] if self.use_nullspace else None
+        return _solve_holding(
+            self, self.inverse, self._held_cache, self.v_F, hat, J, held, held_velocity
+        )
+
 
 class CentralizedFollower(Follower):
     """The follower of the centralized solution (HC): it knows ``v_L`` (eq. 4).
@@ -187,6 +240,14 @@ class CentralizedFollower(Follower):
         self.v_F = -self.gain * (x - self.target)
         hat = self.posture.velocity(q)[self._active]
         return self.inverse.solve(J, self.v_F, hat)[self._follower]
+
+    def command_holding(self, q, J, held, held_velocity):  # noqa: D102 (see Follower)
+        if not hasattr(self, "_held_cache"):
+            self._held_cache: dict[tuple[int, ...], WeightedInverse] = {}
+        hat = self.posture.velocity(q)[self._active]
+        return _solve_holding(
+            self, self.inverse, self._held_cache, self.v_F, hat, J, held, held_velocity
+        )
 
 
 class FixedFollower(Follower):

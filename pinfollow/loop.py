@@ -9,7 +9,17 @@ At step ``k`` (``t_k = k·dt``)::
 
 The follower is driven through its real-time method ``step(q, xdot, dt)``, which at
 tick ``k`` receives ``ẋ_{k−1}``: it commands with the estimate built from the velocity it
-observed during the previous step.
+observed during the previous step (through ``scenario.measurement`` when the scenario
+simulates a noisy, biased or delayed sensor).
+
+A follower that keeps a per-step record (``diagnostic_names`` and ``last_record``, as
+:class:`~pinfollow.guard.GuardedFollower` does) gets it written to
+:attr:`Trajectory.extra <pinfollow.trajectory.Trajectory.extra>`.
+
+Nothing computed is lost: when a step raises (a
+:class:`~pinfollow.errors.MeasurementError`, an agent's bug, ``KeyboardInterrupt``), the
+exception leaves with the rows already recorded as ``exc.partial_trajectory`` (its
+``info`` holds ``status: "failed"``, ``stopped_at_step`` and ``error``).
 """
 
 from __future__ import annotations
@@ -19,6 +29,7 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
+from .conditioning import DEFAULT_STALL_WINDOW
 from .kinematics import TaskKinematics
 from .scenario import Scenario
 from .trajectory import Trajectory, coordinate_names
@@ -40,6 +51,10 @@ def simulate(scenario: Scenario, on_step: StepCallback | None = None) -> Traject
 
     Returns:
         The recorded trajectory.
+
+    Raises:
+        BaseException: Whatever a step raised, with ``partial_trajectory`` (the rows
+            recorded before it) and ``stopped_at_step`` attached.
     """
     model = scenario.robot.model
     part = scenario.partition
@@ -58,41 +73,85 @@ def simulate(scenario: Scenario, on_step: StepCallback | None = None) -> Traject
     vF_rec = np.empty((rows, m))
     xd_rec = np.empty((rows, m))
 
+    diag_names = tuple(getattr(follower, "diagnostic_names", ()))
+    diag_rec = np.full((rows, len(diag_names)), np.nan)
+    sensor = getattr(scenario, "measurement", None)
+    meas_rec = np.full((rows, m), np.nan) if sensor is not None else None
+
+    def record(k_done: int) -> Trajectory:
+        extra = {name: diag_rec[:k_done, i] for i, name in enumerate(diag_names)}
+        if meas_rec is not None:
+            axes = scenario.task.axes
+            extra.update({f"xdot_meas.{a}": meas_rec[:k_done, i] for i, a in enumerate(axes)})
+        info: dict[str, object] = {
+            "n_targets": len(scenario.targets),
+            "target_duration": scenario.target_duration,
+        }
+        settings = getattr(follower, "settings", None)
+        if diag_names and settings is not None:
+            info["singular_threshold"] = getattr(settings, "singular_threshold", None)
+            info["stall_window"] = getattr(settings, "stall_window", DEFAULT_STALL_WINDOW)
+        if hasattr(follower, "summary"):
+            info["guard"] = follower.summary()
+        return Trajectory(
+            t=t_rec[:k_done],
+            q=q_rec[:k_done],
+            qdot=qdot_rec[:k_done],
+            x=x_rec[:k_done],
+            xdot=xdot_rec[:k_done],
+            v_F=vF_rec[:k_done],
+            x_d=xd_rec[:k_done],
+            q_names=coordinate_names(model, "q", tangent=False),
+            qdot_names=coordinate_names(model, "qdot", tangent=True),
+            axes=list(scenario.task.axes),
+            extra=extra,
+            info=info,
+        )
+
     leader.reset()
     follower.reset()
+    if sensor is not None:
+        sensor.reset()
     q = np.array(scenario.q0, dtype=float)
     qdot = np.zeros(model.nv)
     lead, foll = part.leader_idx, part.follower_idx
     xdot_prev: np.ndarray | None = None
-    for k in range(rows):
-        t = t_rec[k]
-        x_d = scenario.target_at(t)
-        x, J = view.evaluate(q)
-        qdot_L = leader.command(q, x_d, t)
-        qdot[lead] = qdot_L
-        if follower.knows_target:
-            follower.set_target(x_d)
-        qdot_F = follower.step(q, xdot_prev, dt, qdot)
-        vF_rec[k] = follower.v_F  # the estimate used over this step (after its update)
-        qdot[foll] = qdot_F
-        xdot = J @ qdot[part.active_idx]
-        q_rec[k], qdot_rec[k], x_rec[k], xdot_rec[k], xd_rec[k] = q, qdot, x, xdot, x_d
-        if on_step is not None:
-            on_step(k, float(t), q_rec[k])
-        if k < n:
-            q = pin.integrate(model, q, qdot * dt)
-            xdot_prev = xdot
+    k = 0
+    try:
+        for k in range(rows):
+            t = t_rec[k]
+            x_d = scenario.target_at(t)
+            x, J = view.evaluate(q)
+            qdot_L = leader.command(q, x_d, t)
+            qdot[lead] = qdot_L
+            if follower.knows_target:
+                follower.set_target(x_d)
+            observed = xdot_prev
+            if sensor is not None and k > 0:
+                observed = sensor.observe(xdot_prev)
+                meas_rec[k] = np.nan if observed is None else observed
+            qdot_F = follower.step(q, observed, dt, qdot)
+            vF_rec[k] = follower.v_F  # the estimate used over this step (after its update)
+            qdot[foll] = qdot_F
+            xdot = J @ qdot[part.active_idx]
+            q_rec[k], qdot_rec[k], x_rec[k], xdot_rec[k], xd_rec[k] = q, qdot, x, xdot, x_d
+            if diag_names:
+                diag_rec[k] = follower.last_record
+            if on_step is not None:
+                on_step(k, float(t), q_rec[k])
+            if k < n:
+                q = pin.integrate(model, q, qdot * dt)
+                xdot_prev = xdot
+    except BaseException as exc:
+        partial = record(k)
+        partial.info.update(
+            status="failed",
+            stopped_at_step=k,
+            stopped_at_time=float(t_rec[k]),
+            error=f"{type(exc).__name__}: {exc}",
+        )
+        exc.partial_trajectory = partial  # type: ignore[attr-defined]
+        exc.stopped_at_step = k  # type: ignore[attr-defined]
+        raise
 
-    return Trajectory(
-        t=t_rec,
-        q=q_rec,
-        qdot=qdot_rec,
-        x=x_rec,
-        xdot=xdot_rec,
-        v_F=vF_rec,
-        x_d=xd_rec,
-        q_names=coordinate_names(model, "q", tangent=False),
-        qdot_names=coordinate_names(model, "qdot", tangent=True),
-        axes=list(scenario.task.axes),
-        info={"n_targets": len(scenario.targets), "target_duration": scenario.target_duration},
-    )
+    return record(rows)

@@ -61,6 +61,12 @@ def compute_metrics(
         out[f"mean_abs_q.{col[2:]}"] = float(np.abs(traj.q[body, i]).sum() * dt / T)
     for i, col in enumerate(traj.qdot_names):
         out[f"mean_abs_qdot.{col[5:]}"] = float(np.abs(traj.qdot[body, i]).sum() * dt / T)
+    threshold = traj.info.get("singular_threshold")
+    if threshold is not None:
+        from .conditioning import DEFAULT_STALL_WINDOW, conditioning_metrics
+
+        window = float(traj.info.get("stall_window", DEFAULT_STALL_WINDOW))
+        out.update(conditioning_metrics(traj, float(threshold), delta, window))
     return out
 
 

@@ -31,6 +31,8 @@ class Scenario:
         dt: Time step [s].
         duration: Length of the run [s].
         q0: Initial configuration (nq,).
+        measurement: The simulated sensor of the follower's ``ẋ`` (noise, bias, delay),
+            or ``None`` for a perfect one.
         config: The resolved configuration (what ``config.yaml`` of a run holds).
         source: The config file, if the scenario came from one.
     """
@@ -46,6 +48,7 @@ class Scenario:
     dt: float
     duration: float
     q0: np.ndarray
+    measurement: Any = None
     config: dict[str, Any] = field(default_factory=dict)
     source: Path | None = None
 

@@ -1,0 +1,442 @@
+"""A safety layer around any follower: measurement checks, joint limits, conditioning.
+
+:class:`GuardedFollower` has the follower's real-time interface
+(``reset()``, ``step(q, xdot, dt, qdot=None)``, ``v_F``) and wraps another follower. At
+every tick it
+
+1. checks the measurements (:data:`FAULT_Q` … :data:`FAULT_COMMAND` below) and handles a
+   faulty tick as documented in ``docs/safety.md``:
+
+   ============================  ========================  ============================
+   fault                          intent estimate ``v_F``   command ``q̇_F``
+   ============================  ========================  ============================
+   ``q`` NaN/inf/out of range     held                      zero
+   ``dt`` ≤ 0, NaN, or > k·dt₀    held                      zero
+   ``ẋ`` NaN/inf or implausible   held                      from the held estimate
+   ``ẋ`` missing (dropped)        held                      from the held estimate
+   command NaN/inf                —                         zero
+   ============================  ========================  ============================
+
+   and raises :class:`~pinfollow.errors.MeasurementError` once more than
+   ``max_consecutive_faults`` ticks in a row were faulty (then again at every call
+   until :meth:`reset`). Wrong sizes are programming errors and raise at once;
+2. lets the wrapped follower compute its command from the valid measurements, with the
+   estimate's Euler step limited to ``α·dt ≤ 1`` (``v_F`` then stays between its last
+   value and ``ẋ``: a late tick cannot make eq. 6 line 3 overshoot);
+3. limits the command (:class:`~pinfollow.limits.JointLimits`): no follower coordinate
+   exceeds its velocity limit, and none passes a position limit over the next tick of
+   length ``h = max(dt₀, dt)``. With ``saturation="redistribute"`` (the default) the
+   coordinates that would exceed are held at their bound and eq. 4 is solved again for
+   the others (the held ones get an infinite weight and their fixed motion moves to the
+   right-hand side), repeated until none exceeds; what remains is clipped.
+   ``"scale"`` shrinks the whole follower command by one factor (keeps its direction),
+   ``"clamp"`` clips each coordinate;
+4. records per tick: ``sigma_leader`` = σ_min(J_L W_L⁻¹ J_Lᵀ), ``sigma_task`` =
+   σ_min(J W⁻¹ Jᵀ) (W: the follower's weights; a zero weight counts as 1 here, only
+   the rank matters), ``damping`` (λ² of the follower's inverse), ``fault`` (the bits
+   below), ``sat.<joint>`` (1 when that coordinate was held at a limit) and
+   ``sat.deficit`` = ‖J_F (q̇_F − q̇_F,unlimited)‖ [m/s], the task velocity the limits
+   took away.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import MeasurementError, PinfollowError
+from .followers import Follower
+from .inverse import smallest_eigenvalue
+from .kinematics import TaskKinematics
+from .limits import JointLimits
+
+#: Fault bits of the ``fault`` column.
+FAULT_Q = 1  #: ``q`` not finite or outside the position limits by more than the tolerance.
+FAULT_XDOT = 2  #: ``ẋ`` not finite or faster than the chain can move.
+FAULT_DT = 4  #: ``dt`` not a positive finite number, or much longer than nominal.
+FAULT_DROPPED = 8  #: ``ẋ`` missing after the first tick.
+FAULT_COMMAND = 16  #: The wrapped follower returned a non-finite command.
+
+FAULT_NAMES = {
+    FAULT_Q: "q",
+    FAULT_XDOT: "xdot",
+    FAULT_DT: "dt",
+    FAULT_DROPPED: "dropped xdot",
+    FAULT_COMMAND: "command",
+}
+SATURATION_STRATEGIES = ("redistribute", "scale", "clamp")
+
+
+@dataclass(frozen=True)
+class GuardSettings:
+    """How the guard judges measurements and handles saturation.
+
+    Attributes:
+        nominal_dt: dt₀, the loop's nominal tick [s], > 0.
+        max_dt_factor: A ``dt`` above ``max_dt_factor · dt₀`` is a fault (a stalled loop).
+        max_consecutive_faults: Faulty ticks in a row that are handled; one more raises
+            :class:`MeasurementError` (0: the first fault raises).
+        range_tolerance: How far ``q`` may lie outside a position limit before it is a
+            fault [rad or m] (``inf``: never).
+        max_task_speed: ‖ẋ‖ above this is a fault [m/s]; ``None``: ``task_speed_factor ·
+            Σᵢ ‖Jᵢ(q)‖ v̄ᵢ`` over the active joints (what the chain can produce at its
+            velocity limits), no check when a limit is infinite.
+        task_speed_factor: Slack on the derived bound (noise, leaders faster than the
+            model's limits).
+        singular_threshold: σ below which the leader or the task counts as near-singular
+            (reported, and used by the stall detection of :mod:`pinfollow.conditioning`).
+        saturation: ``"redistribute"``, ``"scale"`` or ``"clamp"`` (module docstring).
+        stall_window: Length of the end of each target's hold judged by the stall
+            detection [s] (:func:`pinfollow.conditioning.conditioning_metrics`).
+    """
+
+    nominal_dt: float
+    max_dt_factor: float = 5.0
+    max_consecutive_faults: int = 5
+    range_tolerance: float = 0.1
+    max_task_speed: float | None = None
+    task_speed_factor: float = 2.0
+    singular_threshold: float = 1e-3
+    saturation: str = "redistribute"
+    stall_window: float = 2.0
+
+    def __post_init__(self) -> None:
+        if not (self.nominal_dt > 0 and math.isfinite(self.nominal_dt)):
+            raise PinfollowError(f"guard: nominal_dt must be > 0 s, got {self.nominal_dt!r}")
+        if not self.max_dt_factor >= 1:
+            raise PinfollowError(f"guard: max_dt_factor must be >= 1, got {self.max_dt_factor!r}")
+        if isinstance(self.max_consecutive_faults, bool) or not (
+            isinstance(self.max_consecutive_faults, int) and self.max_consecutive_faults >= 0
+        ):
+            raise PinfollowError(
+                "guard: max_consecutive_faults must be an integer >= 0, "
+                f"got {self.max_consecutive_faults!r}"
+            )
+        if not self.range_tolerance >= 0:
+            raise PinfollowError(
+                f"guard: range_tolerance must be >= 0, got {self.range_tolerance!r}"
+            )
+        if self.max_task_speed is not None and not self.max_task_speed > 0:
+            raise PinfollowError(
+                f"guard: max_task_speed must be > 0 m/s, got {self.max_task_speed!r}"
+            )
+        if not self.task_speed_factor >= 1:
+            raise PinfollowError(
+                f"guard: task_speed_factor must be >= 1, got {self.task_speed_factor!r}"
+            )
+        if not (self.singular_threshold >= 0 and math.isfinite(self.singular_threshold)):
+            raise PinfollowError(
+                f"guard: singular_threshold must be >= 0, got {self.singular_threshold!r}"
+            )
+        if not self.stall_window > 0:
+            raise PinfollowError(f"guard: stall_window must be > 0 s, got {self.stall_window!r}")
+        if self.saturation not in SATURATION_STRATEGIES:
+            raise PinfollowError(
+                f"guard: saturation must be one of {', '.join(SATURATION_STRATEGIES)}, "
+                f"got {self.saturation!r}"
+            )
+
+
+def _inverse_weights(weights: np.ndarray) -> np.ndarray:
+    """W⁻¹ for the conditioning figures: 1/w, 0 for w = inf, and 1 for w = 0 (rank only)."""
+    w = np.asarray(weights, dtype=float)
+    out = np.ones_like(w)
+    finite_pos = np.isfinite(w) & (w > 0)
+    out[finite_pos] = 1.0 / w[finite_pos]
+    out[np.isinf(w)] = 0.0
+    return out
+
+
+class GuardedFollower(Follower):
+    """Any follower behind measurement checks, joint limits and conditioning records.
+
+    Attributes it does not define itself (``alpha``, ``inverse``, ``set_target``,
+    ``linear_map`` …) are those of the wrapped follower.
+
+    Args:
+        follower: The follower to protect.
+        settings: Fault and saturation settings.
+        limits: Limits of the follower's coordinates (in the follower's order), or
+            ``None`` to leave the command unlimited.
+        observed: Limits of the active joints (leader then follower), for the range check
+            of ``q`` and the derived bound on ‖ẋ‖, or ``None`` for neither.
+
+    Attributes:
+        inner: The wrapped follower.
+        diagnostic_names: Names of the per-tick record (:attr:`last_record`).
+        last_record: The record of the last tick, in :attr:`diagnostic_names` order.
+        counts: Ticks so far with each fault, with saturation, near-singular leader/task.
+    """
+
+    def __init__(
+        self,
+        follower: Follower,
+        settings: GuardSettings,
+        limits: JointLimits | None = None,
+        observed: JointLimits | None = None,
+    ):
+        if isinstance(follower, GuardedFollower):
+            raise PinfollowError("this follower is already guarded")
+        part = follower.partition
+        if limits is not None and limits.size != part.n_follower:
+            raise PinfollowError(
+                f"guard: limits for {limits.size} coordinates, the follower has {part.n_follower}"
+            )
+        if observed is not None and observed.size != part.n_active:
+            raise PinfollowError(
+                f"guard: observed limits for {observed.size} coordinates, "
+                f"{part.n_active} joints are active"
+            )
+        self.inner = follower
+        self.settings = settings
+        self.limits = limits
+        self.observed = observed
+        self._kin = TaskKinematics(follower.model, part, follower.task)
+        self._nq, self._nv, self._m = follower.model.nq, follower.model.nv, follower.task.dim
+        self._n_l, self._n_f = part.n_leader, part.n_follower
+        inverse = getattr(follower, "inverse", None)
+        weights = inverse.weights if inverse is not None else np.ones(part.n_active)
+        self._inv_w = _inverse_weights(weights)
+        self._inv_w_L = self._inv_w[: self._n_l]
+        self._alpha = getattr(follower, "alpha", None)
+        names = list(limits.names) if limits is not None else self._follower_names()
+        self.sat_names = [f"sat.{n}" for n in names]
+        self.diagnostic_names: tuple[str, ...] = (
+            "sigma_leader",
+            "sigma_task",
+            "damping",
+            "fault",
+            *self.sat_names,
+            "sat.deficit",
+        )
+        self.last_record = np.full(len(self.diagnostic_names), np.nan)
+        self._zero = np.zeros(self._n_f)
+        self.reset()
+
+    def _follower_names(self) -> list[str]:
+        model, out = self.inner.model, []
+        for name in self.inner.partition.follower_names:
+            nv = model.joints[model.getJointId(name)].nv
+            out += [name] if nv == 1 else [f"{name}.{i}" for i in range(nv)]
+        return out
+
+    # -- delegation ---------------------------------------------------------------------
+
+    def __getattr__(self, name: str):
+        if name == "inner":  # not yet set (copying, unpickling)
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
+    @property
+    def v_F(self) -> np.ndarray:  # noqa: D102 (the wrapped follower's estimate)
+        return self.inner.v_F
+
+    @v_F.setter
+    def v_F(self, value: np.ndarray) -> None:
+        self.inner.v_F = value
+
+    @property
+    def knows_target(self) -> bool:  # noqa: D102
+        return self.inner.knows_target
+
+    # -- real-time interface ------------------------------------------------------------
+
+    def reset(self) -> None:
+        """Reset the wrapped follower, the fault counter and the latch."""
+        self.inner.reset()
+        self._ticks = 0
+        self._consecutive = 0
+        self._latched: str | None = None
+        self.last_fault = ""
+        self.counts = {name: 0 for name in (*FAULT_NAMES.values(), "saturated")}
+        self.counts.update(near_singular_leader=0, near_singular_task=0)
+
+    def _vector(self, value, name: str, size: int) -> np.ndarray:
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise MeasurementError(
+                f"{name} must be {size} numbers; got {type(value).__name__} {value!r}"
+            ) from None
+        if arr.shape != (size,):
+            raise MeasurementError(f"{name} must be {size} numbers; got shape {arr.shape}")
+        return arr
+
+    def check_measurement(self, q, xdot, dt) -> None:
+        """Raise :class:`MeasurementError` for measurements of the wrong size or type."""
+        self._vector(q, "q", self._nq)
+        if xdot is not None:
+            self._vector(xdot, "xdot", self._m)
+
+    def step(self, q, xdot, dt, qdot=None):  # noqa: D102 (see Follower and the module docstring)
+        if self._latched is not None:
+            raise MeasurementError(self._latched)
+        q = self._vector(q, "q", self._nq)
+        if xdot is not None:
+            xdot = self._vector(xdot, "xdot", self._m)
+        faults, why = 0, []
+        rec = self.last_record
+        rec[:] = 0.0
+        rec[0:3] = np.nan
+
+        dt_ok = isinstance(dt, (int, float, np.floating, np.integer)) and not isinstance(dt, bool)
+        dt_ok = dt_ok and math.isfinite(dt) and dt > 0
+        limit_dt = self.settings.max_dt_factor * self.settings.nominal_dt
+        if not dt_ok or dt > limit_dt:
+            faults |= FAULT_DT
+            why.append(
+                f"dt = {dt!r} s (expected 0 < dt <= {limit_dt:g} s, "
+                f"{self.settings.max_dt_factor:g} x the nominal {self.settings.nominal_dt:g} s)"
+            )
+            dt_ok = False
+
+        q_ok = bool(np.all(np.isfinite(q)))
+        if not q_ok:
+            faults |= FAULT_Q
+            why.append(f"q is not finite: {q.tolist()}")
+        elif self.observed is not None:
+            out = self.observed.violations(q, self.settings.range_tolerance)
+            if out:
+                q_ok = False
+                faults |= FAULT_Q
+                why.append(
+                    f"q out of range for {', '.join(out)} (position limits "
+                    f"+- {self.settings.range_tolerance:g})"
+                )
+
+        xdot_ok = xdot is not None
+        if xdot is None and self._ticks > 0:
+            faults |= FAULT_DROPPED
+            why.append("xdot missing (dropped sample)")
+        elif xdot is not None and not np.all(np.isfinite(xdot)):
+            faults |= FAULT_XDOT
+            xdot_ok = False
+            why.append(f"xdot is not finite: {xdot.tolist()}")
+
+        J = None
+        if q_ok:
+            _, J = self._kin.evaluate(q)
+            self._conditioning(J, rec)
+            if xdot_ok:
+                bound = self._task_speed_bound(J)
+                speed = float(np.linalg.norm(xdot))
+                if speed > bound:
+                    faults |= FAULT_XDOT
+                    xdot_ok = False
+                    why.append(f"xdot too fast: |xdot| = {speed:.4g} m/s > {bound:.4g} m/s")
+
+        self._ticks += 1
+        if faults:
+            self._fault(faults, why)
+        else:
+            self._consecutive = 0
+        rec[3] = faults
+
+        if not (q_ok and dt_ok) or J is None:
+            return self._zero.copy()
+        dt_in = float(dt)
+        if self._alpha is not None and dt_in * self._alpha > 1.0:
+            dt_in = 1.0 / self._alpha
+        u = self.inner.step(q, xdot if xdot_ok else None, dt_in, qdot)
+        rec[2] = float(getattr(getattr(self.inner, "inverse", None), "last_damping", 0.0))
+        if not np.all(np.isfinite(u)):
+            rec[3] = faults | FAULT_COMMAND
+            self._fault(FAULT_COMMAND, [f"the follower's command is not finite: {u.tolist()}"])
+            return self._zero.copy()
+        if self.limits is None:
+            return u
+        return self._limit(q, J, u, max(self.settings.nominal_dt, float(dt)), rec)
+
+    # -- parts --------------------------------------------------------------------------
+
+    def _fault(self, faults: int, why: list[str]) -> None:
+        self._consecutive += 1
+        for bit, name in FAULT_NAMES.items():
+            if faults & bit:
+                self.counts[name] += 1
+        self.last_fault = "; ".join(why)
+        limit = self.settings.max_consecutive_faults
+        if self._consecutive > limit:
+            self._latched = (
+                f"measurement fault at tick {self._ticks - 1}: {self.last_fault} "
+                f"({self._consecutive} faulty tick(s) in a row, at most {limit} tolerated); "
+                "the follower stopped; reset() to start again"
+            )
+            raise MeasurementError(self._latched)
+
+    def _conditioning(self, J: np.ndarray, rec: np.ndarray) -> None:
+        JL = J[:, : self._n_l]
+        sigma_L = smallest_eigenvalue((JL * self._inv_w_L) @ JL.T)
+        sigma = smallest_eigenvalue((J * self._inv_w) @ J.T)
+        rec[0], rec[1] = sigma_L, sigma
+        eps = self.settings.singular_threshold
+        self.counts["near_singular_leader"] += int(sigma_L < eps)
+        self.counts["near_singular_task"] += int(sigma < eps)
+
+    def _task_speed_bound(self, J: np.ndarray) -> float:
+        if self.settings.max_task_speed is not None:
+            return self.settings.max_task_speed
+        if self.observed is None or not np.all(np.isfinite(self.observed.velocity)):
+            return math.inf
+        reach = float(np.linalg.norm(J, axis=0) @ self.observed.velocity)
+        # a chain at rest in a singular pose can still be measured moving a little
+        return self.settings.task_speed_factor * reach + 1e-3
+
+    def _limit(
+        self, q: np.ndarray, J: np.ndarray, u: np.ndarray, horizon: float, rec: np.ndarray
+    ) -> np.ndarray:
+        lo, hi = self.limits.velocity_bounds(q, horizon)
+        over = (u < lo) | (u > hi)
+        if not over.any():
+            return u
+        desired = u
+        strategy = self.settings.saturation
+        if strategy == "scale":
+            ratio = np.ones_like(u)
+            np.divide(hi, u, out=ratio, where=u > hi)
+            np.divide(lo, u, out=ratio, where=u < lo)
+            s = float(np.clip(ratio.min(), 0.0, 1.0))
+            out = np.clip(s * u, lo, hi)
+            held = over
+        elif strategy == "clamp":
+            out = np.clip(u, lo, hi)
+            held = over
+        else:
+            out, held = self._redistribute(q, J, u, lo, hi)
+        self.counts["saturated"] += 1
+        n0 = 4
+        rec[n0 : n0 + self._n_f] = held
+        JF = J[:, self._n_l :]
+        rec[n0 + self._n_f] = float(np.linalg.norm(JF @ (out - desired)))
+        return out
+
+    def _redistribute(
+        self, q: np.ndarray, J: np.ndarray, u: np.ndarray, lo: np.ndarray, hi: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Hold the coordinates that exceed at their bound; re-solve eq. 4 for the others."""
+        held = np.zeros(self._n_f, dtype=bool)
+        values = np.zeros(self._n_f)
+        cur = u
+        for _ in range(self._n_f):
+            over = ((cur < lo) | (cur > hi)) & ~held
+            if not over.any():
+                break
+            values[over] = np.clip(cur[over], lo[over], hi[over])
+            held |= over
+            if held.all():
+                cur = np.where(held, values, cur)
+                break
+            idx = np.flatnonzero(held)
+            new = self.inner.command_holding(q, J, idx, values[idx])
+            if new is None or not np.all(np.isfinite(new)):
+                cur = np.where(held, values, cur)
+                break
+            cur = new
+        out = np.clip(cur, lo, hi)
+        return out, held | (out != cur)
+
+    def summary(self) -> dict[str, int]:
+        """Ticks with each fault, with saturation, and near-singular leader or task so far."""
+        return {"ticks": self._ticks, **self.counts}

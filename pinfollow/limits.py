@@ -1,0 +1,186 @@
+"""Joint position and velocity limits, and the velocity bounds they give over one tick.
+
+Limits come from the URDF (``<limit lower upper velocity>``, as Pinocchio stores them in
+``model.lowerPositionLimit``, ``upperPositionLimit`` and ``velocityLimit``) and can be
+overridden by joint name (the config's ``limits:`` section).
+
+Over a tick of length ``h`` [s] a tangent coordinate ``i`` with configuration value
+``q_i`` may move at
+
+    ``lo_i = max(−v̄_i, min(0, (q_min,i + μ − q_i)/h))``
+    ``hi_i = min(+v̄_i, max(0, (q_max,i − μ − q_i)/h))``
+
+with ``v̄`` the velocity limit and ``μ`` the margin kept from each position limit. Zero
+is always allowed, so the interval is never empty: a joint already past a limit may stop
+or move back, never further out. Position limits apply to one-coordinate joints
+(revolute, prismatic); joints whose configuration is not a plain coordinate (continuous,
+spherical, free-flyer) get velocity limits only.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import PinfollowError, UnknownJointError
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Limits of some tangent coordinates of a model.
+
+    Attributes:
+        names: Column names, one per coordinate (the joint name, ``name.i`` for a joint
+            with several coordinates).
+        q_index: Configuration index of each coordinate with a position limit, −1 when
+            it has none.
+        lower: Lower position limit per coordinate [rad or m] (``-inf``: none).
+        upper: Upper position limit per coordinate [rad or m] (``+inf``: none).
+        velocity: Velocity limit per coordinate [rad/s or m/s], > 0 (``inf``: none).
+        margin: Distance kept from each position limit [rad or m], ≥ 0.
+    """
+
+    names: tuple[str, ...]
+    q_index: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity: np.ndarray
+    margin: float = 0.0
+
+    def __post_init__(self) -> None:
+        n = len(self.names)
+        for arr in (self.q_index, self.lower, self.upper, self.velocity):
+            if arr.shape != (n,):
+                raise PinfollowError(f"joint limits: expected {n} entries, got shape {arr.shape}")
+            arr.setflags(write=False)
+        if np.any(np.isnan(self.lower)) or np.any(np.isnan(self.upper)):
+            raise PinfollowError("joint limits: position limits must be numbers")
+        bad = [self.names[i] for i in np.flatnonzero(~(self.lower <= self.upper))]
+        if bad:
+            raise PinfollowError(
+                f"joint limits: lower > upper for {', '.join(bad)} "
+                "(expected a lower position limit at or below the upper one)"
+            )
+        if np.any(np.isnan(self.velocity)) or np.any(self.velocity <= 0):
+            bad = [self.names[i] for i in np.flatnonzero(~(self.velocity > 0))]
+            raise PinfollowError(
+                f"joint limits: velocity limit of {', '.join(bad)} must be a positive number"
+            )
+        if not (self.margin >= 0 and np.isfinite(self.margin)):
+            raise PinfollowError(f"joint limits: margin must be >= 0, got {self.margin!r}")
+        tight = self.upper - self.lower < 2 * self.margin
+        if np.any(tight):
+            bad = [self.names[i] for i in np.flatnonzero(tight)]
+            raise PinfollowError(
+                f"joint limits: margin {self.margin:g} leaves no room between the position "
+                f"limits of {', '.join(bad)}"
+            )
+
+    @property
+    def size(self) -> int:
+        """Number of coordinates."""
+        return len(self.names)
+
+    def velocity_bounds(self, q: np.ndarray, horizon: float) -> tuple[np.ndarray, np.ndarray]:
+        """Allowed velocity interval ``[lo, hi]`` per coordinate over the next ``horizon`` [s].
+
+        Args:
+            q: Configuration of the model (nq,).
+            horizon: Length of the coming tick [s], > 0.
+
+        Returns:
+            ``lo ≤ 0 ≤ hi`` (see the module docstring), each of shape (size,).
+        """
+        lo = -self.velocity.copy()
+        hi = self.velocity.copy()
+        has = self.q_index >= 0
+        if np.any(has):
+            qi = q[self.q_index[has]]
+            room_lo = (self.lower[has] + self.margin - qi) / horizon
+            room_hi = (self.upper[has] - self.margin - qi) / horizon
+            lo[has] = np.maximum(lo[has], np.minimum(0.0, room_lo))
+            hi[has] = np.minimum(hi[has], np.maximum(0.0, room_hi))
+        return lo, hi
+
+    def violations(self, q: np.ndarray, tolerance: float = 0.0) -> list[str]:
+        """Names of the coordinates of ``q`` outside their position limits by more than ``tolerance``."""
+        has = self.q_index >= 0
+        qi = q[self.q_index[has]]
+        out = (qi < self.lower[has] - tolerance) | (qi > self.upper[has] + tolerance)
+        names = [n for n, h in zip(self.names, has, strict=True) if h]
+        return [names[i] for i in np.flatnonzero(out)]
+
+
+def joint_limits(
+    model: pin.Model,
+    joints: Sequence[str],
+    position: Mapping[str, Sequence[float]] | None = None,
+    velocity: Mapping[str, float] | None = None,
+    margin: float = 0.0,
+) -> JointLimits:
+    """The limits of ``joints`` from the model, with overrides by joint name.
+
+    A URDF without a ``<limit>`` (or Pinocchio's "no limit" default of ±max float) gives
+    an infinite limit. An override replaces the model's value.
+
+    Args:
+        model: The Pinocchio model.
+        joints: Joint names, in the order of the coordinates wanted (e.g. the follower's).
+        position: Joint name → ``[lower, upper]`` [rad or m], one-coordinate joints only.
+        velocity: Joint name → velocity limit [rad/s or m/s] (every coordinate of the joint).
+        margin: Distance kept from each position limit [rad or m].
+
+    Raises:
+        UnknownJointError: An override names a joint that is not in ``joints``.
+        PinfollowError: An override does not fit its joint, or the limits are inconsistent.
+    """
+    position = dict(position or {})
+    velocity = dict(velocity or {})
+    for name in (*position, *velocity):
+        if name not in joints:
+            raise UnknownJointError(name, list(joints))
+    names: list[str] = []
+    q_index: list[int] = []
+    lower: list[float] = []
+    upper: list[float] = []
+    vel: list[float] = []
+    big = 0.5 * np.finfo(float).max
+    for name in joints:
+        if not model.existJointName(name):
+            raise UnknownJointError(name, [str(n) for n in model.names[1:]])
+        joint = model.joints[model.getJointId(name)]
+        plain = joint.nq == joint.nv == 1
+        if name in position and not plain:
+            raise PinfollowError(
+                f"joint {name!r}: position limits need a one-coordinate joint "
+                f"(it has nq = {joint.nq}, nv = {joint.nv})"
+            )
+        for i in range(joint.nv):
+            names.append(name if joint.nv == 1 else f"{name}.{i}")
+            v = float(model.velocityLimit[joint.idx_v + i])
+            v = velocity.get(name, v if 0 < v < big else np.inf)
+            vel.append(float(v))
+            if plain:
+                lo = float(model.lowerPositionLimit[joint.idx_q])
+                hi = float(model.upperPositionLimit[joint.idx_q])
+                lo, hi = (-np.inf if lo <= -big else lo), (np.inf if hi >= big else hi)
+                if name in position:
+                    lo, hi = (float(b) for b in position[name])
+                q_index.append(joint.idx_q)
+                lower.append(lo)
+                upper.append(hi)
+            else:
+                q_index.append(-1)
+                lower.append(-np.inf)
+                upper.append(np.inf)
+    return JointLimits(
+        names=tuple(names),
+        q_index=np.array(q_index, dtype=np.intp),
+        lower=np.array(lower, dtype=float),
+        upper=np.array(upper, dtype=float),
+        velocity=np.array(vel, dtype=float),
+        margin=float(margin),
+    )
