@@ -23,6 +23,7 @@ import abc
 import numpy as np
 import pinocchio as pin
 
+from . import kernels
 from .errors import MeasurementError, PinfollowError
 from .inverse import DEFAULT_DAMPING, Damping, WeightedInverse
 from .kinematics import TaskKinematics
@@ -58,6 +59,7 @@ class Follower(abc.ABC):
         self.v_F0 = np.zeros(m) if v_F0 is None else np.array(v_F0, dtype=float).reshape(m)
         self.v_F = self.v_F0.copy()
         self._nq, self._nv = model.nq, model.nv
+        self._q_shape = (model.nq,)
 
     def reset(self) -> None:
         """Forget what was observed: ``v_F`` back to its initial value."""
@@ -107,6 +109,8 @@ class IntentFilterFollower(Follower):
         weights: The follower's assumption of W over the active joints (n,).
         alpha: α, the estimation rate [1/s], > 0.
         damping: Damping near singular tasks.
+        fast: Use the compiled kernel (:mod:`pinfollow.kernels`): ``None`` when it
+            applies and numba is installed, ``False`` never, ``True`` or raise.
     """
 
     def __init__(
@@ -122,6 +126,7 @@ class IntentFilterFollower(Follower):
         use_nullspace: bool = True,
         damping: Damping = DEFAULT_DAMPING,
         v_F0: np.ndarray | None = None,
+        fast: bool | None = None,
     ):
         super().__init__(model, partition, task, posture, v_F0)
         if not (alpha > 0 and np.isfinite(alpha)):
@@ -135,16 +140,69 @@ class IntentFilterFollower(Follower):
             self.v_F = self.v_F0.copy()
         self._active = partition.active_idx
         self._follower = partition.follower_slice
+        self._fast = self._fast_plan(fast)
+
+    def _fast_plan(self, fast: bool | None) -> kernels.TickPlan | None:
+        """The compiled tick's arrays (:mod:`pinfollow.kernels`), or ``None`` (plain path)."""
+        if fast is False:
+            return None
+        plan = kernels.make_plan(
+            self.inverse, self.task.axis_index, self._active,
+            np.arange(self.partition.n_leader, self.partition.n_active),
+            self.posture if self.use_nullspace else None,
+            alpha=self.alpha, use_synergy=self.use_synergy,
+        )  # fmt: skip
+        if plan is None and fast:
+            raise PinfollowError(
+                "the compiled path needs numba, positive finite weights and m <= 3"
+            )
+        return plan
 
     def update_estimate(self, xdot: np.ndarray, dt: float) -> None:
-        """``v_F ← v_F − dt·α·(v_F − ẋ)``: explicit Euler of eq. 6 line 3."""
+        """``v_F ← v_F − dt·α·(v_F − ẋ)``: explicit Euler of eq. 6 line 3 (in place)."""
         if self.use_synergy:
-            self.v_F = self.v_F - (dt * self.alpha) * (self.v_F - xdot)
+            self.v_F -= (dt * self.alpha) * (self.v_F - xdot)
 
     def step(self, q, xdot, dt, qdot=None):  # noqa: D102 (documented in Follower)
+        plan = self._fast
+        if plan is None:
+            return self.step_plain(q, xdot, dt)
+        if q.shape != self._q_shape or (xdot is not None and xdot.shape != self.v_F.shape):
+            self.check_measurement(np.asarray(q), None if xdot is None else np.asarray(xdot), dt)
+        J6 = pin.computeFrameJacobian(
+            self.model, self.kinematics.data, q, self.task.frame_id, pin.LOCAL_WORLD_ALIGNED
+        )
+        if plan.hat_mode == kernels.HAT_GIVEN:
+            plan.set_hat(self.posture.velocity(q)[self._active])
+        observed = xdot is not None
+        status = kernels.intent_filter_step(
+            J6, q, xdot if observed else plan.zeros_m, observed, float(dt), self.v_F,
+            plan.fbuf, plan.ibuf, plan.out,
+        )  # fmt: skip
+        if status == kernels.OK:
+            return plan.out.copy()
+        if status == kernels.BAD_MEASUREMENT:
+            self.check_measurement(q, xdot, dt)
+        # exactly singular and undamped: the plain solve (pseudo-inverse); v_F is updated
+        qdot_F = self._command(q)
+        plan.fbuf[kernels.F_SIGMA] = self.inverse.last_sigma
+        plan.fbuf[kernels.F_LAMBDA2] = self.inverse.last_damping
+        return qdot_F
+
+    @property
+    def last_sigma(self) -> float:
+        """σ of the last tick: smallest eigenvalue of ``JW⁻¹Jᵀ`` (task conditioning)."""
+        return self._fast.sigma if self._fast is not None else self.inverse.last_sigma
+
+    def step_plain(self, q: np.ndarray, xdot: np.ndarray | None, dt: float) -> np.ndarray:
+        """:meth:`step` in plain NumPy: the reference the compiled kernel is tested against."""
         self.check_measurement(q, xdot, dt)
         if xdot is not None:
             self.update_estimate(xdot, dt)
+        return self._command(q)
+
+    def _command(self, q: np.ndarray) -> np.ndarray:
+        """``q̇_F = J_F# v_F + N_F q̂̇`` at ``q`` with the current estimate (eq. 6 line 2)."""
         _, J = self.kinematics.evaluate(q)
         hat = self.posture.velocity(q)[self._active] if self.use_nullspace else None
         return self.inverse.solve(J, self.v_F, hat)[self._follower]
@@ -176,6 +234,10 @@ class CentralizedFollower(Follower):
         self.target = np.zeros(task.dim)
         self._active = partition.active_idx
         self._follower = partition.follower_slice
+        self._fast = kernels.make_plan(
+            self.inverse, task.axis_index, self._active,
+            np.arange(partition.n_leader, partition.n_active), posture,
+        )  # fmt: skip
 
     def set_target(self, x_d: np.ndarray) -> None:
         """The target the leader is reaching for (m,) [m]."""
@@ -183,6 +245,19 @@ class CentralizedFollower(Follower):
 
     def step(self, q, xdot, dt, qdot=None):  # noqa: D102
         self.check_measurement(q, xdot, dt)
+        plan = self._fast
+        if plan is not None:
+            J6 = pin.computeFrameJacobian(
+                self.model, self.kinematics.data, q, self.task.frame_id, pin.LOCAL_WORLD_ALIGNED
+            )
+            if plan.hat_mode == kernels.HAT_GIVEN:
+                plan.set_hat(self.posture.velocity(q)[self._active])
+            position = self.kinematics.data.oMf[self.task.frame_id].translation
+            status = kernels.reach_step(
+                J6, position, q, self.target, self.gain, self.v_F, plan.fbuf, plan.ibuf, plan.out
+            )
+            if status == kernels.OK:
+                return plan.out.copy()
         x, J = self.kinematics.evaluate(q)
         self.v_F = -self.gain * (x - self.target)
         hat = self.posture.velocity(q)[self._active]

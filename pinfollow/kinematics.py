@@ -26,7 +26,10 @@ class TaskKinematics:
         self.partition = partition
         self.task = task
         self._rows = task.axis_index
-        self._cols = partition.active_idx
+        cols = partition.active_idx
+        # J6 is a C-ordered 6 × nv array: one `take` of flat indices selects J = J6[rows][:, cols]
+        self._flat = (task.axis_index[:, None] * model.nv + cols[None, :]).ravel()
+        self._shape = (task.dim, cols.size)
 
     def evaluate(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Task position (m,) and ``J`` over the active joints (m × n) at ``q``."""
@@ -34,4 +37,4 @@ class TaskKinematics:
             self.model, self.data, q, self.task.frame_id, pin.LOCAL_WORLD_ALIGNED
         )
         x = self.data.oMf[self.task.frame_id].translation[self._rows]
-        return x, J6[np.ix_(self._rows, self._cols)]
+        return x, J6.take(self._flat).reshape(self._shape)

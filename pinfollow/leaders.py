@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from . import kernels
 from .errors import PinfollowError
 from .inverse import DEFAULT_DAMPING, Damping, WeightedInverse
 from .kinematics import TaskKinematics
@@ -62,10 +63,17 @@ class PaperLeader:
         self._active = partition.active_idx
         weights = np.asarray(weights, dtype=float)
         self.synergy = None if synergy is None else np.asarray(synergy, dtype=float)
+        self._fast: kernels.TickPlan | None = None
         if self.synergy is None:
             self.inverse = WeightedInverse(weights, damping)
+            self._fast = kernels.make_plan(
+                self.inverse, task.axis_index, self._active,
+                np.arange(partition.n_leader), posture,
+            )  # fmt: skip
         else:
             self.inverse = WeightedInverse(weights[partition.leader_slice], damping)
+        self._frame_id = task.frame_id
+        self._v_L = np.zeros(task.dim)
 
     def reset(self) -> None:
         """The model-based leader has no state."""
@@ -76,6 +84,20 @@ class PaperLeader:
 
     def command(self, q: np.ndarray, x_d: np.ndarray, t: float) -> np.ndarray:
         """The leader's tangent velocity (l,) at ``q`` reaching for ``x_d``."""
+        plan = self._fast
+        if plan is not None:
+            kin = self.kinematics
+            J6 = pin.computeFrameJacobian(
+                kin.model, kin.data, q, self._frame_id, pin.LOCAL_WORLD_ALIGNED
+            )
+            if plan.hat_mode == kernels.HAT_GIVEN:
+                plan.set_hat(self.posture.velocity(q)[self._active])
+            position = kin.data.oMf[self._frame_id].translation
+            status = kernels.reach_step(
+                J6, position, q, x_d, self.gain, self._v_L, plan.fbuf, plan.ibuf, plan.out
+            )
+            if status == kernels.OK:
+                return plan.out.copy()
         x, J = self.kinematics.evaluate(q)
         v_L = self.task_velocity(x, x_d)
         hat = self.posture.velocity(q)[self._active]

@@ -19,7 +19,6 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
-from .kinematics import TaskKinematics
 from .scenario import Scenario
 from .trajectory import Trajectory, coordinate_names
 
@@ -44,41 +43,42 @@ def simulate(scenario: Scenario, on_step: StepCallback | None = None) -> Traject
     model = scenario.robot.model
     part = scenario.partition
     leader, follower = scenario.leader, scenario.follower
-    view = TaskKinematics(model, part, scenario.task)
+    data = model.createData()
+    frame_id, rows = scenario.task.frame_id, scenario.task.axis_index
     dt = scenario.dt
     n = scenario.n_steps
     m = scenario.task.dim
-    rows = n + 1
+    n_rows = n + 1
 
-    t_rec = np.arange(rows) * dt
-    q_rec = np.empty((rows, model.nq))
-    qdot_rec = np.zeros((rows, model.nv))
-    x_rec = np.empty((rows, m))
-    xdot_rec = np.empty((rows, m))
-    vF_rec = np.empty((rows, m))
-    xd_rec = np.empty((rows, m))
+    t_rec = np.arange(n_rows) * dt
+    q_rec = np.empty((n_rows, model.nq))
+    qdot_rec = np.zeros((n_rows, model.nv))
+    x_rec = np.empty((n_rows, m))
+    xdot_rec = np.empty((n_rows, m))
+    vF_rec = np.empty((n_rows, m))
+    xd_rec = np.stack([scenario.target_at(t) for t in t_rec]) if n_rows else np.empty((0, m))
 
     leader.reset()
     follower.reset()
     q = np.array(scenario.q0, dtype=float)
-    qdot = np.zeros(model.nv)
     lead, foll = part.leader_idx, part.follower_idx
+    informed = follower.knows_target
     xdot_prev: np.ndarray | None = None
-    for k in range(rows):
-        t = t_rec[k]
-        x_d = scenario.target_at(t)
-        x, J = view.evaluate(q)
-        qdot_L = leader.command(q, x_d, t)
-        qdot[lead] = qdot_L
-        if follower.knows_target:
+    for k in range(n_rows):
+        qdot = qdot_rec[k]  # filled in place: the leader's, then the follower's coordinates
+        x_d = xd_rec[k]
+        J6 = pin.computeFrameJacobian(model, data, q, frame_id, pin.LOCAL_WORLD_ALIGNED)
+        x_rec[k] = data.oMf[frame_id].translation[rows]
+        qdot[lead] = leader.command(q, x_d, t_rec[k])
+        if informed:
             follower.set_target(x_d)
-        qdot_F = follower.step(q, xdot_prev, dt, qdot)
+        qdot[foll] = follower.step(q, xdot_prev, dt, qdot)
         vF_rec[k] = follower.v_F  # the estimate used over this step (after its update)
-        qdot[foll] = qdot_F
-        xdot = J @ qdot[part.active_idx]
-        q_rec[k], qdot_rec[k], x_rec[k], xdot_rec[k], xd_rec[k] = q, qdot, x, xdot, x_d
+        xdot = xdot_rec[k]
+        np.dot(J6[rows], qdot, out=xdot)  # qdot is zero on joints that do not move
+        q_rec[k] = q
         if on_step is not None:
-            on_step(k, float(t), q_rec[k])
+            on_step(k, float(t_rec[k]), q_rec[k])
         if k < n:
             q = pin.integrate(model, q, qdot * dt)
             xdot_prev = xdot
