@@ -15,16 +15,35 @@ import tempfile
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
 from .errors import ModelError, UnknownJointError
+from .placement import place_base
+from .urdf_check import check_urdf_structure
+
+if TYPE_CHECKING:
+    from .attach import Attachment
 
 #: Folder of the models that ship with pinfollow.
 BUNDLED_URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
 if not BUNDLED_URDF_DIR.is_dir():  # installed as a wheel: the data package pinfollow.urdf
     BUNDLED_URDF_DIR = Path(__file__).resolve().parent / "urdf"
+
+
+@dataclass(frozen=True)
+class Device:
+    """A device attached to the main model.
+
+    Attributes:
+        attachment: Where and how it is attached (names carry ``attachment.prefix``).
+        urdf_path: The device's URDF file.
+    """
+
+    attachment: Attachment
+    urdf_path: Path
 
 
 @dataclass
@@ -38,6 +57,8 @@ class Robot:
         locked: The joints removed from the model and the values they are held at
             (configuration vectors of the joint, length nq of the joint).
         package_dirs: Folders searched for ``package://`` meshes.
+        base_placement: Pose of the URDF's root in the world (applied after loading).
+        devices: The attached devices, in the order they were attached.
     """
 
     model: pin.Model
@@ -45,6 +66,8 @@ class Robot:
     visual_model: pin.GeometryModel | None = None
     locked: dict[str, np.ndarray] = field(default_factory=dict)
     package_dirs: list[Path] = field(default_factory=list)
+    base_placement: pin.SE3 = field(default_factory=pin.SE3.Identity)
+    devices: list[Device] = field(default_factory=list)
 
     @property
     def joint_names(self) -> list[str]:
@@ -94,7 +117,9 @@ def _parser_reason(text: str) -> str:
     return reasons[0] if reasons else ""
 
 
-def joint_configuration(model: pin.Model, joint_id: int, value: float | Sequence[float]) -> np.ndarray:
+def joint_configuration(
+    model: pin.Model, joint_id: int, value: float | Sequence[float]
+) -> np.ndarray:
     """Configuration vector (length nq of the joint) for a joint value given by a user.
 
     A scalar is an angle or a displacement: for a one-coordinate joint it is the value
@@ -116,7 +141,9 @@ def joint_configuration(model: pin.Model, joint_id: int, value: float | Sequence
     )
 
 
-def resolve_urdf_path(spec: str | os.PathLike[str], base_dir: str | os.PathLike[str] | None) -> Path:
+def resolve_urdf_path(
+    spec: str | os.PathLike[str], base_dir: str | os.PathLike[str] | None
+) -> Path:
     """Turn a model spec into a URDF file path.
 
     ``spec`` is a path (relative paths are relative to ``base_dir``, the folder of the
@@ -141,9 +168,7 @@ def resolve_urdf_path(spec: str | os.PathLike[str], base_dir: str | os.PathLike[
     if path.exists():
         raise ModelError(f"{path}: is not a file")
     bundled = sorted(p.stem for p in BUNDLED_URDF_DIR.glob("*.urdf"))
-    raise ModelError(
-        f"{path}: URDF file not found. Bundled models: {', '.join(bundled)}"
-    )
+    raise ModelError(f"{path}: URDF file not found. Bundled models: {', '.join(bundled)}")
 
 
 def load_robot(
@@ -154,8 +179,14 @@ def load_robot(
     free_flyer: bool = False,
     locked: Mapping[str, float | Sequence[float]] | None = None,
     with_visuals: bool = False,
+    base_placement: pin.SE3 | None = None,
+    attach: Sequence[Attachment] = (),
 ) -> Robot:
-    """Load a URDF into Pinocchio.
+    """Load a URDF into Pinocchio, place it, attach devices to it and lock joints.
+
+    The steps run in this order: read the URDF (strictly), move its root by
+    ``base_placement``, append each attachment (names prefixed), then lock joints, so
+    ``locked`` may name joints of the devices (with their prefix).
 
     Args:
         urdf: Path of the URDF file (relative to ``base_dir``) or a model name.
@@ -166,17 +197,78 @@ def load_robot(
         locked: Joints to remove from the model, held at the given value
             (see :func:`joint_configuration`), with ``pin.buildReducedModel``.
         with_visuals: Also build the visual geometry model (meshes must be found).
+        base_placement: Pose of the URDF's world in the world of the scene [m, rad]
+            (see :func:`pinfollow.placement.place_base`); ``None`` for the identity.
+        attach: Devices to fix to frames of the model (see :mod:`pinfollow.attach`).
 
     Returns:
         The loaded robot.
 
     Raises:
-        ModelError: The file is missing, Pinocchio rejects it, or a mesh is missing.
+        ModelError: A file is missing, Pinocchio rejects it, it has a zero axis or a
+            closed loop, a mesh is missing, or two attachments have clashing names.
         UnknownJointError: A locked joint is not in the model.
+        UnknownFrameError: An attachment's parent frame is not in the model.
     """
     path = resolve_urdf_path(urdf, base_dir)
-    dirs = [Path(base_dir) / d if base_dir and not Path(d).is_absolute() else Path(d) for d in package_dirs]
-    dirs += default_package_dirs(path)
+    dirs = _user_dirs(package_dirs, base_dir) + default_package_dirs(path)
+    model = read_model(path, free_flyer=free_flyer)
+    visual = _load_visuals(model, path, dirs) if with_visuals else None
+
+    placement = pin.SE3.Identity() if base_placement is None else base_placement
+    if base_placement is not None:
+        place_base(model, placement, visual)
+
+    devices: list[Device] = []
+    if attach:
+        from .attach import append_device, prefix_names, resolve_device_dirs
+
+        for attachment in attach:
+            dev_path = resolve_urdf_path(attachment.urdf, base_dir)
+            dev_dirs = [Path(d) for d in resolve_device_dirs(attachment, base_dir)]
+            dev_dirs += default_package_dirs(dev_path)
+            device = read_model(dev_path)
+            device_visual = _load_visuals(device, dev_path, dev_dirs) if with_visuals else None
+            prefix_names(device, attachment.prefix, device_visual)
+            model, visual = append_device(
+                model, visual, device, device_visual, attachment, dev_path
+            )
+            devices.append(Device(attachment=attachment, urdf_path=dev_path))
+            dirs += [d for d in dev_dirs if d not in dirs]
+
+    locked_values: dict[str, np.ndarray] = {}
+    if locked:
+        model, visual, locked_values = _lock_joints(model, visual, locked)
+    return Robot(
+        model=model,
+        urdf_path=path,
+        visual_model=visual,
+        locked=locked_values,
+        package_dirs=dirs,
+        base_placement=placement,
+        devices=devices,
+    )
+
+
+def _user_dirs(
+    package_dirs: Sequence[str | os.PathLike[str]], base_dir: str | os.PathLike[str] | None
+) -> list[Path]:
+    out = []
+    for d in package_dirs:
+        path = Path(d).expanduser()
+        if base_dir is not None and not path.is_absolute():
+            path = Path(base_dir) / path
+        out.append(path)
+    return out
+
+
+def read_model(path: Path, *, free_flyer: bool = False) -> pin.Model:
+    """Read a URDF file with Pinocchio's strict parser, then check what it lets through.
+
+    Raises:
+        ModelError: Pinocchio rejects the file (the parser's reason is in the message),
+            or the file has a zero joint axis or a closed loop.
+    """
     with _captured_stderr() as err:
         try:
             if free_flyer:
@@ -189,16 +281,11 @@ def load_robot(
             failure = None
     if failure is not None:
         reason = _parser_reason(err[0] if err else "") or str(failure)
+        if "root link" in reason:
+            reason += " (every link is some joint's child: the joints form a loop)"
         raise ModelError(f"{path}: Pinocchio cannot read this URDF: {reason}") from failure
-
-    visual = None
-    if with_visuals:
-        visual = _load_visuals(model, path, dirs)
-
-    locked_values: dict[str, np.ndarray] = {}
-    if locked:
-        model, visual, locked_values = _lock_joints(model, visual, locked)
-    return Robot(model=model, urdf_path=path, visual_model=visual, locked=locked_values, package_dirs=dirs)
+    check_urdf_structure(path)
+    return model
 
 
 def default_package_dirs(urdf_path: Path) -> list[Path]:
@@ -207,8 +294,11 @@ def default_package_dirs(urdf_path: Path) -> list[Path]:
     For ``.../robots/ur_description/urdf/ur5.urdf`` these are the URDF's folder and its
     ancestors up to four levels, which covers the usual ``NAME/urdf/file.urdf`` layouts.
     """
+    from .models import package_dirs_for
+
     parents = [urdf_path.parent, *list(urdf_path.parents)[1:5]]
-    return [p for p in parents if p.is_dir()]
+    found = [p for p in parents if p.is_dir()]
+    return found + [p for p in package_dirs_for(urdf_path) if p not in found]
 
 
 def _load_visuals(model: pin.Model, path: Path, dirs: list[Path]) -> pin.GeometryModel:
