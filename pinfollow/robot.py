@@ -21,6 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import ModelError, UnknownJointError
+from .frames import disambiguate_frames
 from .placement import place_base
 from .urdf_check import check_urdf_structure
 
@@ -221,7 +222,11 @@ def load_robot(
 
     devices: list[Device] = []
     if attach:
-        from .attach import append_device, prefix_names, resolve_device_dirs
+        from .attach import (
+            append_device,
+            prefix_names,
+            resolve_device_dirs,
+        )
 
         for attachment in attach:
             dev_path = resolve_urdf_path(attachment.urdf, base_dir)
@@ -265,6 +270,9 @@ def _user_dirs(
 def read_model(path: Path, *, free_flyer: bool = False) -> pin.Model:
     """Read a URDF file with Pinocchio's strict parser, then check what it lets through.
 
+    A joint frame named like a link is renamed ``<name>_joint`` (see
+    :func:`pinfollow.attach.disambiguate_frames`), so every frame name is unique.
+
     Raises:
         ModelError: Pinocchio rejects the file (the parser's reason is in the message),
             or the file has a zero joint axis or a closed loop.
@@ -285,6 +293,7 @@ def read_model(path: Path, *, free_flyer: bool = False) -> pin.Model:
             reason += " (every link is some joint's child: the joints form a loop)"
         raise ModelError(f"{path}: Pinocchio cannot read this URDF: {reason}") from failure
     check_urdf_structure(path)
+    disambiguate_frames(model)
     return model
 
 

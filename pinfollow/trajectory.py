@@ -92,9 +92,18 @@ class Trajectory:
     def head(self, n: int) -> Trajectory:
         """The first ``n`` steps."""
         return Trajectory(
-            self.t[:n], self.q[:n], self.qdot[:n], self.x[:n], self.xdot[:n], self.v_F[:n],
-            self.x_d[:n], self.q_names, self.qdot_names, self.axes,
-            {k: v[:n] for k, v in self.extra.items()}, dict(self.info),
+            self.t[:n],
+            self.q[:n],
+            self.qdot[:n],
+            self.x[:n],
+            self.xdot[:n],
+            self.v_F[:n],
+            self.x_d[:n],
+            self.q_names,
+            self.qdot_names,
+            self.axes,
+            {k: v[:n] for k, v in self.extra.items()},
+            dict(self.info),
         )
 
     def write_csv(self, path: str | os.PathLike[str]) -> Path:
@@ -174,4 +183,3 @@ class Trajectory:
         from .metrics import compute_metrics
 
         return compute_metrics(self, delta=delta, n_targets=n_targets)
-
