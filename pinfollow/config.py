@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from .attach import Attachment, parse_attachments
 from .errors import ConfigError, PinfollowError, UnknownJointError, suggest
 from .followers import (
     FOLLOWER_TYPES,
@@ -31,6 +32,7 @@ from .followers import (
 from .inverse import DEFAULT_MAX_DAMPING, DEFAULT_SINGULAR_THRESHOLD, Damping
 from .leaders import LEADER_ASSUMPTIONS, PaperLeader
 from .partition import JointPartition, tangent_vector
+from .placement import parse_placement, placement_to_dict
 from .posture import posture_from_names
 from .robot import Robot, joint_configuration, load_robot
 from .scenario import Scenario
@@ -50,7 +52,14 @@ class PinfollowWarning(UserWarning):
 SCHEMA: dict[str, dict[str, Any] | None] = {
     "name": None,
     "description": None,
-    "model": {"urdf": str, "package_dirs": list, "locked": dict, "free_flyer": bool},
+    "model": {
+        "urdf": str,
+        "package_dirs": list,
+        "locked": dict,
+        "free_flyer": bool,
+        "base_placement": dict,
+        "attach": list,
+    },
     "partition": {"leader": list, "follower": list},
     "task": {"frame": str, "axes": list, "gain": float, "targets": list, "target_duration": float},
     "posture": {"reference": dict, "gains": dict},
@@ -454,6 +463,12 @@ def _build_robot(r: _Reader, base: Path, with_visuals: bool, resolved: dict[str,
     if not isinstance(free_flyer, bool):
         raise r.error("model.free_flyer", f"expected true or false, got {_kind(free_flyer)}")
     try:
+        placement = mcfg.get("base_placement")
+        base_placement = parse_placement(placement, "model.base_placement") if placement else None
+        attach = parse_attachments(mcfg.get("attach"), "model.attach")
+    except ConfigError as exc:
+        raise exc.located(file=r.file) from exc
+    try:
         robot = load_robot(
             urdf,
             base_dir=base,
@@ -461,9 +476,13 @@ def _build_robot(r: _Reader, base: Path, with_visuals: bool, resolved: dict[str,
             free_flyer=free_flyer,
             locked=locked,
             with_visuals=with_visuals,
+            base_placement=base_placement,
+            attach=attach,
         )
     except PinfollowError as exc:
         key = "model.locked" if "joint" in str(exc) and locked else "model.urdf"
+        if attach and ("frame" in str(exc) or "attach" in str(exc) or _names_device(exc, attach)):
+            key = "model.attach"
         raise r.error(key, str(exc)) from exc
     resolved["model"] = {
         "urdf": str(robot.urdf_path),
@@ -471,7 +490,24 @@ def _build_robot(r: _Reader, base: Path, with_visuals: bool, resolved: dict[str,
         "locked": locked,
         "free_flyer": free_flyer,
     }
+    if base_placement is not None:
+        resolved["model"]["base_placement"] = placement_to_dict(base_placement)
+    if attach:
+        resolved["model"]["attach"] = [
+            {
+                "urdf": str(dev.urdf_path),
+                "parent_frame": dev.attachment.parent_frame,
+                "placement": placement_to_dict(dev.attachment.placement),
+                "prefix": dev.attachment.prefix,
+            }
+            for dev in robot.devices
+        ]
     return robot
+
+
+def _names_device(exc: Exception, attach: list[Attachment]) -> bool:
+    """Whether an error message names one of the attached devices' files."""
+    return any(Path(a.urdf).name in str(exc) for a in attach)
 
 
 def _targets(r: _Reader, dim: int) -> np.ndarray:
