@@ -52,6 +52,9 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("config", help="YAML config")
     check.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     _add_common(check)
+
+    models = sub.add_parser("models", help="list the models a config can name as model.urdf")
+    _add_common(models)
     return parser
 
 
@@ -137,7 +140,15 @@ def cmd_check(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"run": cmd_run, "check": cmd_check}
+def cmd_models(args: argparse.Namespace) -> int:
+    """``pinfollow models``: the bundled and example-robot-data models, by name."""
+    from .models import format_model_list, list_models
+
+    print(format_model_list(list_models()))
+    return 0
+
+
+COMMANDS = {"run": cmd_run, "check": cmd_check, "models": cmd_models}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
