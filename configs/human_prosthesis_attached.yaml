@@ -91,6 +91,9 @@ leader:
 follower:
   type: intent-filter
   alpha: 40.0
+  # Used by `--set follower.type=linear-synergy`: the elbow turns with the shoulder
+  # flexion (the paper's SS variant, q3_dot = q2_dot).
+  synergy: {prosthesis_elbow: {right_shoulder_Z: 1.0}}
 simulation:
   dt: 0.01
   initial: {right_shoulder_Z: 0.3, prosthesis_elbow: 0.5}

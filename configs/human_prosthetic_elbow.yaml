@@ -86,6 +86,9 @@ leader:
 follower:
   type: intent-filter
   alpha: 40.0
+  # Used by `--set follower.type=linear-synergy`: the elbow turns with the shoulder
+  # flexion (the paper's SS variant, q3_dot = q2_dot).
+  synergy: {right_elbow_Z: {right_shoulder_Z: 1.0}}
 simulation:
   dt: 0.01
   initial: {right_shoulder_Z: 0.3, right_elbow_Z: 0.5}
