@@ -7,7 +7,7 @@
 # frame (y up the limb, flexion about +z) by rpy = [-pi/2, 0, 0].
 #
 # Targets: 0.35-0.58 m from the shoulder, inside the sphere the palm sweeps with the
-# device's elbow at its start angle (0.68 m).
+# device's elbow at its start angle (0.60 m).
 model:
   urdf: example-robot-data:human
   base_placement: {xyz: [0.0, 0.0, 1.05], rpy: [1.5707963267948966, 0.0, 0.0]}
