@@ -1,0 +1,207 @@
+"""Scenes of a scenario, and the replay of a saved run: in the browser or as one HTML page."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import time
+import webbrowser
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ModelError, PinfollowError
+from ..trajectory import Trajectory, coordinate_names
+from ._deps import require_meshcat
+from .animation import DEFAULT_FPS, build_animation, frame_rows
+from .recorder import SceneRecorder
+from .scene import RobotScene, describe_scene, frame_positions, nearest_target
+from .server import ViewerServer
+
+
+def visual_model_of(robot: Any) -> pin.GeometryModel:
+    """The robot's visual model, built from its URDF when it was loaded without one.
+
+    Raises:
+        ModelError: When the URDF's visuals cannot be built (a mesh is missing).
+    """
+    if robot.visual_model is not None:
+        return robot.visual_model
+    try:
+        return pin.buildGeomFromUrdf(
+            robot.model, str(robot.urdf_path), pin.GeometryType.VISUAL,
+            package_dirs=[str(d) for d in robot.package_dirs],
+        )
+    except (ValueError, RuntimeError) as exc:
+        raise ModelError(f"{robot.urdf_path}: cannot build the visual model: {exc}") from exc
+
+
+def scenario_scene(vis: Any, scenario: Any, q0: np.ndarray | None = None) -> RobotScene:
+    """Draw ``scenario``'s robot (at ``q0``, default its initial state) and targets into ``vis``."""
+    model = scenario.robot.model
+    visual = visual_model_of(scenario.robot)
+    q0 = scenario.q0 if q0 is None else q0
+    spec = describe_scene(
+        model, visual,
+        leader=scenario.partition.leader_names, follower=scenario.partition.follower_names,
+        frame=scenario.task.frame, targets=scenario.targets,
+        axis_index=scenario.task.axis_index, q0=q0,
+    )
+    scene = RobotScene(vis, model, visual, spec)
+    scene.show(q0, target=0)
+    return scene
+
+
+def view_points(model: pin.Model, qs: np.ndarray, extra: np.ndarray) -> np.ndarray:
+    """Points the camera must see: every frame of the model at a few of ``qs``, and ``extra``."""
+    qs = np.atleast_2d(qs)
+    data = model.createData()
+    pts = [np.atleast_2d(extra).reshape(-1, 3)]
+    for q in qs[np.unique(np.linspace(0, len(qs) - 1, 12).astype(int))]:
+        pin.framesForwardKinematics(model, data, q)
+        pts.append(np.array([f.translation for f in data.oMf]))
+    return np.vstack(pts)
+
+
+def load_run(run_dir: str | os.PathLike[str]) -> tuple[Any, Trajectory]:
+    """The scenario (``config.yaml``, with visuals) and the trajectory of a run directory.
+
+    Raises:
+        PinfollowError: When the directory lacks its files or they do not match.
+    """
+    from ..config import load_config
+
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise PinfollowError(f"{run_dir}: not a run directory")
+    missing = [n for n in ("config.yaml", "trajectory.csv") if not (run_dir / n).is_file()]
+    if missing:
+        raise PinfollowError(
+            f"{run_dir}: missing {', '.join(missing)} "
+            "(expected a directory written by 'pinfollow run --out')"
+        )
+    scenario = load_config(run_dir / "config.yaml", with_visuals=True)
+    traj = Trajectory.read_csv(run_dir / "trajectory.csv")
+    expected = coordinate_names(scenario.robot.model, "q", tangent=False)
+    if list(traj.q_names) != expected:
+        raise PinfollowError(
+            f"{run_dir / 'trajectory.csv'}: its configuration columns "
+            f"({', '.join(traj.q_names)}) do not match the model of config.yaml "
+            f"({', '.join(expected)})"
+        )
+    return scenario, traj
+
+
+def record_playback(
+    vis: Any, scenario: Any, traj: Trajectory, *, speed: float = 1.0, fps: float = DEFAULT_FPS
+) -> RobotScene:
+    """Draw a run into ``vis``: the robot at its final pose, the full trail, the animation.
+
+    The animation plays once (``speed`` run seconds per second); when it ends the scene
+    shows the final state.
+    """
+    if not speed > 0:
+        raise PinfollowError(f"speed must be positive, got {speed}")
+    scene = scenario_scene(vis, scenario, q0=traj.q[0])
+    model = scenario.robot.model
+    trail = frame_positions(model, scene.spec.frame, traj.q)
+    current = nearest_target(traj.x_d, scenario.targets) if len(scenario.targets) else None
+    scene.set_trail(trail)
+    scene.set_camera(view_points(model, traj.q, np.vstack([trail, scene.spec.targets])))
+    scene.show(traj.q[-1], target=None if current is None else int(current[-1]))
+    rows = frame_rows(traj.t, fps=fps, speed=speed)
+    anim = build_animation(scene, traj.q, rows, current, fps=fps)
+    vis.set_animation(anim, play=True, repetitions=1)
+    return scene
+
+
+def export_html(
+    run_dir: str | os.PathLike[str], html: str | os.PathLike[str], *, speed: float = 1.0,
+    fps: float = DEFAULT_FPS,
+) -> Path:
+    """Write a run as one self-contained HTML page (works offline, no server).
+
+    Returns:
+        The path written.
+    """
+    meshcat = require_meshcat()
+    scenario, traj = load_run(run_dir)
+    recorder = SceneRecorder()
+    vis = meshcat.Visualizer(window=recorder)
+    record_playback(vis, scenario, traj, speed=speed, fps=fps)
+    path = Path(html)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(recorder.get_scene(title=f"pinfollow: {Path(run_dir).resolve().name}"),
+                   encoding="utf-8")
+    os.replace(tmp, path)
+    return path
+
+
+def announce(url: str, open_browser: bool) -> None:
+    """Print the viewer's URL and open it in a browser when asked (and possible)."""
+    print(f"MeshCat viewer: {url}", file=sys.stderr, flush=True)
+    if not open_browser:
+        return
+    if sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    ):
+        print("no display: open the URL above in a browser", file=sys.stderr, flush=True)
+        return
+    webbrowser.open(url, new=2)
+
+
+@contextlib.contextmanager
+def serve_playback(
+    run_dir: str | os.PathLike[str], *, speed: float = 1.0, open_browser: bool = False
+) -> Iterator[ViewerServer]:
+    """A running server showing the replay of ``run_dir``; stopped when the block exits."""
+    scenario, traj = load_run(run_dir)
+    with ViewerServer() as server:
+        record_playback(server.visualizer(), scenario, traj, speed=speed)
+        announce(server.web_url, open_browser)
+        yield server
+
+
+def wait_until_interrupted(server: ViewerServer, poll: float = 0.25) -> None:
+    """Serve until Ctrl-C (or until the server process ends)."""
+    print("Press Ctrl-C to stop the viewer.", file=sys.stderr, flush=True)
+    with contextlib.suppress(KeyboardInterrupt):
+        while server.running:
+            time.sleep(poll)
+
+
+def view_run(
+    run_dir: str | os.PathLike[str],
+    *,
+    html: str | os.PathLike[str] | None = None,
+    speed: float = 1.0,
+    open_browser: bool = False,
+    block: bool = True,
+) -> Path | None:
+    """Replay a saved run (``pinfollow view RUN_DIR [--html FILE]``).
+
+    Args:
+        run_dir: A directory written by ``pinfollow run --out``.
+        html: Write a self-contained HTML page there instead of serving.
+        speed: Run seconds per played second.
+        open_browser: Open the page (served URL or written file) in a browser.
+        block: When serving, keep serving until Ctrl-C (else return at once and stop).
+
+    Returns:
+        The HTML file written, or ``None`` when served.
+    """
+    if html is not None:
+        path = export_html(run_dir, html, speed=speed)
+        print(f"wrote {path}", file=sys.stderr, flush=True)
+        if open_browser:
+            announce(path.resolve().as_uri(), True)
+        return path
+    with serve_playback(run_dir, speed=speed, open_browser=open_browser) as server:
+        if block:
+            wait_until_interrupted(server)
+    return None
