@@ -97,12 +97,18 @@ def load_run(run_dir: str | os.PathLike[str]) -> tuple[Any, Trajectory]:
 
 
 def record_playback(
-    vis: Any, scenario: Any, traj: Trajectory, *, speed: float = 1.0, fps: float = DEFAULT_FPS
+    vis: Any,
+    scenario: Any,
+    traj: Trajectory,
+    *,
+    speed: float = 1.0,
+    fps: float = DEFAULT_FPS,
+    play: bool = True,
 ) -> RobotScene:
     """Draw a run into ``vis``: the robot at its final pose, the full trail, the animation.
 
-    The animation plays once (``speed`` run seconds per second); when it ends the scene
-    shows the final state.
+    The animation plays once (``speed`` run seconds per second) when ``play``, else waits
+    for the viewer's play button; when it is not running the scene shows the final state.
     """
     if not speed > 0:
         raise PinfollowError(f"speed must be positive, got {speed}")
@@ -115,15 +121,23 @@ def record_playback(
     scene.show(traj.q[-1], target=None if current is None else int(current[-1]))
     rows = frame_rows(traj.t, fps=fps, speed=speed)
     anim = build_animation(scene, traj.q, rows, current, fps=fps)
-    vis.set_animation(anim, play=True, repetitions=1)
+    vis.set_animation(anim, play=play, repetitions=1)
     return scene
 
 
 def export_html(
     run_dir: str | os.PathLike[str], html: str | os.PathLike[str], *, speed: float = 1.0,
     fps: float = DEFAULT_FPS,
+    play: bool = True,
 ) -> Path:
     """Write a run as one self-contained HTML page (works offline, no server).
+
+    Args:
+        run_dir: A directory written by ``pinfollow run --out``.
+        html: The file to write.
+        speed: Run seconds per played second.
+        fps: Animation frame rate [1/s].
+        play: Start the animation when the page opens.
 
     Returns:
         The path written.
@@ -132,7 +146,7 @@ def export_html(
     scenario, traj = load_run(run_dir)
     recorder = SceneRecorder()
     vis = meshcat.Visualizer(window=recorder)
-    record_playback(vis, scenario, traj, speed=speed, fps=fps)
+    record_playback(vis, scenario, traj, speed=speed, fps=fps, play=play)
     path = Path(html)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")

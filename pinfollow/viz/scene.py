@@ -334,7 +334,7 @@ class RobotScene:
         center = 0.5 * (points.min(axis=0) + points.max(axis=0)) if aims else np.zeros(3)
         radius = max(float(np.max(np.linalg.norm(points - center, axis=1))), 0.2)
         # A sphere of `radius` fits a 75° field of view from radius / sin(37.5°) ≈ 1.64 r.
-        eye = center + 1.75 * radius * CAMERA_DIRECTION
+        eye = center + 2.0 * radius * CAMERA_DIRECTION
         if aims:
             self.vis.window.camera_target = center
         # The camera node uses three.js axes: (x, z, -y) of the world.

@@ -1,0 +1,112 @@
+"""Screenshots of an exported page in headless Chromium (for docs and tests).
+
+``python -m pinfollow.viz.snapshot RUN_DIR OUT.png [--size 1000x700]`` writes the HTML page
+of a run (its final state, animation paused) and renders it to a PNG.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from ..errors import PinfollowError
+
+#: Where Debian installs Chromium; other names are searched on PATH.
+CHROMIUM_CANDIDATES = ("/usr/bin/chromium", "chromium", "chromium-browser", "google-chrome")
+#: Flags of a headless, offline, throw-away Chromium. Software GL (swiftshader) is left
+#: out on purpose: with it the WebGL canvas comes out blank.
+CHROMIUM_FLAGS = (
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+    "--hide-scrollbars",
+)
+
+
+def find_chromium() -> str | None:
+    """Path of a Chromium executable, or ``None``."""
+    for name in CHROMIUM_CANDIDATES:
+        path = name if os.path.isabs(name) and os.access(name, os.X_OK) else shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+def screenshot(
+    page: str | os.PathLike[str],
+    png: str | os.PathLike[str],
+    *,
+    size: tuple[int, int] = (1000, 700),
+    virtual_time_ms: int = 5000,
+    chromium: str | None = None,
+    timeout: float = 120.0,
+) -> Path:
+    """Render an HTML file to a PNG with headless Chromium.
+
+    Args:
+        page: The HTML file.
+        png: The image to write.
+        size: Window width and height [px].
+        virtual_time_ms: Page time Chromium lets pass before the shot (lets three.js draw).
+        chromium: The browser executable (default: :func:`find_chromium`).
+        timeout: Seconds before the browser is killed.
+
+    Raises:
+        PinfollowError: When no Chromium is found or it writes no image.
+    """
+    exe = chromium or find_chromium()
+    if exe is None:
+        raise PinfollowError("no Chromium found (on Debian: apt-get install chromium)")
+    png = Path(png).resolve()
+    png.parent.mkdir(parents=True, exist_ok=True)
+    png.unlink(missing_ok=True)
+    with tempfile.TemporaryDirectory(prefix="pinfollow-chromium-") as profile:
+        cmd = [
+            exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}",
+            f"--window-size={size[0]},{size[1]}", f"--virtual-time-budget={virtual_time_ms}",
+            f"--screenshot={png}", Path(page).resolve().as_uri(),
+        ]
+        try:
+            proc = subprocess.run(
+                cmd, stdin=subprocess.DEVNULL, capture_output=True, timeout=timeout, check=False
+            )
+        except subprocess.TimeoutExpired as exc:
+            raise PinfollowError(f"Chromium did not finish within {timeout:.0f} s") from exc
+    if not png.is_file():
+        tail = proc.stderr.decode(errors="replace").strip().splitlines()[-3:]
+        raise PinfollowError(
+            f"Chromium wrote no screenshot (exit {proc.returncode}): {' | '.join(tail)}"
+        )
+    return png
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line: export a run's final state and screenshot it."""
+    from .playback import export_html
+
+    parser = argparse.ArgumentParser(prog="python -m pinfollow.viz.snapshot", description=__doc__)
+    parser.add_argument("run_dir", help="a directory written by 'pinfollow run --out'")
+    parser.add_argument("png", help="image to write")
+    parser.add_argument("--size", default="1000x700", help="WIDTHxHEIGHT in pixels")
+    args = parser.parse_args(argv)
+    try:
+        width, height = (int(v) for v in args.size.lower().split("x"))
+    except ValueError:
+        parser.error(f"--size: expected WIDTHxHEIGHT, got {args.size!r}")
+    try:
+        with tempfile.TemporaryDirectory(prefix="pinfollow-snapshot-") as tmp:
+            page = export_html(args.run_dir, Path(tmp) / "view.html", play=False)
+            out = screenshot(page, args.png, size=(width, height))
+    except PinfollowError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {out}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
