@@ -217,7 +217,8 @@ def describe_scene(
 
 
 def _hex(rgba: RGBA) -> int:
-    r, g, b = (int(round(255 * float(c))) for c in rgba[:3])
+    # Truncated like Pinocchio's MeshcatVisualizer does for the robot's own materials.
+    r, g, b = (int(255 * float(c)) for c in rgba[:3])
     return (r << 16) | (g << 8) | b
 
 
