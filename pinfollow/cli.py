@@ -1,4 +1,4 @@
-"""The ``pinfollow`` command line: ``run`` and ``check``.
+"""The ``pinfollow`` command line: ``run``, ``check`` and ``view``.
 
 Any user error (bad config, unknown name, unreadable URDF) exits with status 2 and a
 one-paragraph message on stderr, no traceback (``--debug`` shows it).
@@ -46,13 +46,31 @@ def build_parser() -> argparse.ArgumentParser:
         help="override a config key by dotted path, e.g. --set follower.alpha=20",
     )
     run.add_argument("--no-plot", action="store_true", help="skip trajectory.png")
+    _add_view_options(run)
+    run.add_argument(
+        "--view", action="store_true", help="watch the run in the browser as it computes [viz]"
+    )
     _add_common(run)
 
     check = sub.add_parser("check", help="validate a config and its model without running")
     check.add_argument("config", help="YAML config")
     check.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     _add_common(check)
+
+    view = sub.add_parser("view", help="replay a saved run in the browser [viz]")
+    view.add_argument("run_dir", help="a folder written by 'pinfollow run --out'")
+    view.add_argument("--html", metavar="FILE", help="write a self-contained HTML page instead")
+    _add_view_options(view)
+    _add_common(view)
     return parser
+
+
+def _add_view_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--speed", type=float, default=1.0, metavar="S",
+        help="run seconds shown per second in the viewer (default 1: real time)",
+    )
+    p.add_argument("--open", action="store_true", help="open the viewer in a web browser")
 
 
 def _config_path(arg: str | None) -> Path:
@@ -85,11 +103,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .plotting import plot_trajectory
 
     path = _config_path(args.config)
-    scenario = load_config(path, args.overrides)
+    scenario = load_config(path, args.overrides, with_visuals=args.view)
     out = Path(args.out) if args.out else Path("runs") / path.stem
     out.mkdir(parents=True, exist_ok=True)
     write_text(out / "config.yaml", dump_config(scenario.config))
-    traj = simulate(scenario)
+    if args.view:
+        from .viz import live_viewer
+
+        with live_viewer(scenario, speed=args.speed, open_browser=args.open) as on_step:
+            traj = simulate(scenario, on_step=on_step)
+    else:
+        traj = simulate(scenario)
     traj.write_csv(out / "trajectory.csv")
     metrics = traj.metrics()
     write_json(out / "metrics.json", metrics)
@@ -137,7 +161,15 @@ def cmd_check(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"run": cmd_run, "check": cmd_check}
+def cmd_view(args: argparse.Namespace) -> int:
+    """``pinfollow view``: replay a run directory in the browser, or export it as HTML."""
+    from .viz import view_run
+
+    view_run(args.run_dir, html=args.html, speed=args.speed, open_browser=args.open)
+    return 0
+
+
+COMMANDS = {"run": cmd_run, "check": cmd_check, "view": cmd_view}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
