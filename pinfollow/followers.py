@@ -239,6 +239,11 @@ class IntentFilterFollower(Follower):
         """σ of the last tick: smallest eigenvalue of ``JW⁻¹Jᵀ`` (task conditioning)."""
         return self._fast.sigma if self._fast is not None else self.inverse.last_sigma
 
+    @property
+    def last_damping(self) -> float:
+        """λ² of the last tick: the damping added near a singular task (0 away from it)."""
+        return self._fast.damping if self._fast is not None else self.inverse.last_damping
+
     def step_plain(self, q: np.ndarray, xdot: np.ndarray | None, dt: float) -> np.ndarray:
         """:meth:`step` in plain NumPy: the reference the compiled kernel is tested against."""
         self.check_measurement(q, xdot, dt)
@@ -291,6 +296,11 @@ class CentralizedFollower(Follower):
             self.inverse, task.axis_index, self._active,
             np.arange(partition.n_leader, partition.n_active), posture,
         )  # fmt: skip
+
+    @property
+    def last_damping(self) -> float:
+        """λ² of the last tick: the damping added near a singular task (0 away from it)."""
+        return self._fast.damping if self._fast is not None else self.inverse.last_damping
 
     def set_target(self, x_d: np.ndarray) -> None:
         """The target the leader is reaching for (m,) [m]."""

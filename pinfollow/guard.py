@@ -201,6 +201,9 @@ class GuardedFollower(Follower):
         self._inv_w = _inverse_weights(weights)
         self._inv_w_L = self._inv_w[: self._n_l]
         self._alpha = getattr(follower, "alpha", None)
+        self._speeds = None
+        if observed is not None and np.isfinite(observed.velocity).all():
+            self._speeds = observed.velocity
         names = list(limits.names) if limits is not None else self._follower_names()
         self.sat_names = [f"sat.{n}" for n in names]
         self.diagnostic_names: tuple[str, ...] = (
@@ -292,7 +295,7 @@ class GuardedFollower(Follower):
             )
             dt_ok = False
 
-        q_ok = bool(np.all(np.isfinite(q)))
+        q_ok = bool(np.isfinite(q).all())
         if not q_ok:
             faults |= FAULT_Q
             why.append(f"q is not finite: {q.tolist()}")
@@ -310,7 +313,7 @@ class GuardedFollower(Follower):
         if xdot is None and self._ticks > 0:
             faults |= FAULT_DROPPED
             why.append("xdot missing (dropped sample)")
-        elif xdot is not None and not np.all(np.isfinite(xdot)):
+        elif xdot is not None and not np.isfinite(xdot).all():
             faults |= FAULT_XDOT
             xdot_ok = False
             why.append(f"xdot is not finite: {xdot.tolist()}")
@@ -321,7 +324,7 @@ class GuardedFollower(Follower):
             self._conditioning(J, rec)
             if xdot_ok:
                 bound = self._task_speed_bound(J)
-                speed = float(np.linalg.norm(xdot))
+                speed = math.sqrt(float(xdot @ xdot))
                 if speed > bound:
                     faults |= FAULT_XDOT
                     xdot_ok = False
@@ -340,8 +343,8 @@ class GuardedFollower(Follower):
         if self._alpha is not None and dt_in * self._alpha > 1.0:
             dt_in = 1.0 / self._alpha
         u = self.inner.step(q, xdot if xdot_ok else None, dt_in, qdot)
-        rec[2] = float(getattr(getattr(self.inner, "inverse", None), "last_damping", 0.0))
-        if not np.all(np.isfinite(u)):
+        rec[2] = float(getattr(self.inner, "last_damping", 0.0))
+        if not np.isfinite(u).all():
             rec[3] = faults | FAULT_COMMAND
             self._fault(FAULT_COMMAND, [f"the follower's command is not finite: {u.tolist()}"])
             return self._zero.copy()
@@ -378,9 +381,9 @@ class GuardedFollower(Follower):
     def _task_speed_bound(self, J: np.ndarray) -> float:
         if self.settings.max_task_speed is not None:
             return self.settings.max_task_speed
-        if self.observed is None or not np.all(np.isfinite(self.observed.velocity)):
+        if self._speeds is None:
             return math.inf
-        reach = float(np.linalg.norm(J, axis=0) @ self.observed.velocity)
+        reach = float(np.sqrt((J * J).sum(axis=0)) @ self._speeds)
         # a chain at rest in a singular pose can still be measured moving a little
         return self.settings.task_speed_factor * reach + 1e-3
 

@@ -78,6 +78,11 @@ class JointLimits:
                 f"joint limits: margin {self.margin:g} leaves no room between the position "
                 f"limits of {', '.join(bad)}"
             )
+        # index arrays and limits moved in by the margin, for the per-tick bounds
+        take = np.where(self.q_index >= 0, self.q_index, 0).astype(np.intp)
+        lower_in = np.where(self.q_index >= 0, self.lower + self.margin, -np.inf)
+        upper_in = np.where(self.q_index >= 0, self.upper - self.margin, np.inf)
+        object.__setattr__(self, "_cache", (take, lower_in, upper_in))
 
     @property
     def size(self) -> int:
@@ -94,24 +99,30 @@ class JointLimits:
         Returns:
             ``lo ≤ 0 ≤ hi`` (see the module docstring), each of shape (size,).
         """
-        lo = -self.velocity.copy()
-        hi = self.velocity.copy()
-        has = self.q_index >= 0
-        if np.any(has):
-            qi = q[self.q_index[has]]
-            room_lo = (self.lower[has] + self.margin - qi) / horizon
-            room_hi = (self.upper[has] - self.margin - qi) / horizon
-            lo[has] = np.maximum(lo[has], np.minimum(0.0, room_lo))
-            hi[has] = np.minimum(hi[has], np.maximum(0.0, room_hi))
+        qi = q[self._q_take]  # coordinates without a position limit read q[0]: room is ±inf
+        lo = np.clip((self._lower_in - qi) / horizon, -self.velocity, 0.0)
+        hi = np.clip((self._upper_in - qi) / horizon, 0.0, self.velocity)
         return lo, hi
 
     def violations(self, q: np.ndarray, tolerance: float = 0.0) -> list[str]:
         """Names of the coordinates of ``q`` outside their position limits by more than ``tolerance``."""
-        has = self.q_index >= 0
-        qi = q[self.q_index[has]]
-        out = (qi < self.lower[has] - tolerance) | (qi > self.upper[has] + tolerance)
-        names = [n for n, h in zip(self.names, has, strict=True) if h]
-        return [names[i] for i in np.flatnonzero(out)]
+        qi = q[self._q_take]
+        out = (qi < self.lower - tolerance) | (qi > self.upper + tolerance)
+        if not out.any():
+            return []
+        return [self.names[i] for i in np.flatnonzero(out)]
+
+    @property
+    def _q_take(self) -> np.ndarray:
+        return self._cache[0]
+
+    @property
+    def _lower_in(self) -> np.ndarray:
+        return self._cache[1]
+
+    @property
+    def _upper_in(self) -> np.ndarray:
+        return self._cache[2]
 
 
 def joint_limits(
