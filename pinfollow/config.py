@@ -101,6 +101,10 @@ SCHEMA: dict[str, dict[str, Any] | None] = {
         "stall_window": float,
     },
 }
+#: Range of positive finite weights (outside it the weighted solve loses all precision).
+WEIGHT_MIN, WEIGHT_MAX = 1e-9, 1e9
+#: Most steps a simulation may have (its record is kept in memory).
+MAX_STEPS = 10_000_000
 #: Keys of ``simulation.measurement`` (the simulated task-velocity sensor).
 MEASUREMENT_KEYS = ("noise", "bias", "delay", "dropout", "seed")
 LEADER_TYPES = ("paper",)
@@ -394,6 +398,7 @@ def build_scenario(
     with _located(r, "weights"):
         weights = r.joint_numbers("weights", cfg.get("weights") or {}, minimum=0.0, allow_inf=True)
         _only_active(r, "weights", weights, active)
+        _weight_range(r, "weights", weights)
     resolved["weights"] = weights
 
     sim = r.section("simulation")
@@ -404,6 +409,11 @@ def build_scenario(
     if duration < dt:
         raise r.error(
             "simulation.duration", f"expected at least one step of dt = {dt}, got {duration}"
+        )
+    if duration / dt > MAX_STEPS:
+        raise r.error(
+            "simulation.dt",
+            f"expected at most {MAX_STEPS:.0e} steps; duration / dt = {duration / dt:.3g}",
         )
     with _located(r, "simulation.initial"):
         initial = r.joint_numbers("simulation.initial", sim.get("initial") or {})
@@ -423,6 +433,7 @@ def build_scenario(
             "follower.weights", fol.get("weights") or {}, minimum=0.0, allow_inf=True
         )
         _only_active(r, "follower.weights", f_over, active)
+        _weight_range(r, "follower.weights", f_over)
         w_follower = tangent_vector(model, {**weights, **f_over}, active, default=1.0)
     follower, f_resolved = _build_follower(
         r, fol, ftype, model, partition, task, posture, w_follower, gain, damping
@@ -437,6 +448,7 @@ def build_scenario(
             "leader.weights", lead.get("weights") or {}, minimum=0.0, allow_inf=True
         )
         _only_active(r, "leader.weights", l_over, active)
+        _weight_range(r, "leader.weights", l_over)
         w_leader = tangent_vector(model, {**weights, **l_over}, active, default=1.0)
     synergy = (
         follower.linear_map() if assumes == "aware" and hasattr(follower, "linear_map") else None
@@ -610,6 +622,18 @@ def _damping(r: _Reader, value: Any) -> Damping:
             "simulation.damping.max", d.get("max", DEFAULT_MAX_DAMPING), minimum=0.0
         ),
     )
+
+
+def _weight_range(r: _Reader, key: str, values: Mapping[str, Any]) -> None:
+    """Positive finite weights must stay within [WEIGHT_MIN, WEIGHT_MAX] (0 and inf are limits)."""
+    for name, value in values.items():
+        for w in value if isinstance(value, list) else [value]:
+            if 0 < w < WEIGHT_MIN or WEIGHT_MAX < w < math.inf:
+                raise r.error(
+                    f"{key}.{name}",
+                    f"expected 0, inf or a weight between {WEIGHT_MIN:g} and {WEIGHT_MAX:g}, "
+                    f"got {w:g} (0 is the limit w -> 0, inf a joint that does not move)",
+                )
 
 
 def _flag(r: _Reader, key: str, value: Any, default: bool) -> bool:
