@@ -28,6 +28,13 @@ from .followers import (
     IntentFilterFollower,
     LinearSynergyFollower,
 )
+from .human import (
+    Participant,
+    ParticipantJoints,
+    RecordedLeader,
+    SimulatedHuman,
+    read_recording,
+)
 from .inverse import DEFAULT_MAX_DAMPING, DEFAULT_SINGULAR_THRESHOLD, Damping
 from .leaders import LEADER_ASSUMPTIONS, PaperLeader
 from .partition import JointPartition, tangent_vector
@@ -55,7 +62,13 @@ SCHEMA: dict[str, dict[str, Any] | None] = {
     "task": {"frame": str, "axes": list, "gain": float, "targets": list, "target_duration": float},
     "posture": {"reference": dict, "gains": dict},
     "weights": None,
-    "leader": {"type": str, "assumes": str, "weights": dict},
+    "leader": {
+        "type": str,
+        "assumes": str,
+        "weights": dict,
+        "participant": dict,
+        "recording": str,
+    },
     "follower": {
         "type": str,
         "alpha": float,
@@ -65,7 +78,7 @@ SCHEMA: dict[str, dict[str, Any] | None] = {
     },
     "simulation": {"dt": float, "duration": float, "initial": dict, "damping": dict},
 }
-LEADER_TYPES = ("paper",)
+LEADER_TYPES = ("paper", "simulated-human", "recorded")
 
 
 class _Reader:
@@ -403,10 +416,29 @@ def build_scenario(
     synergy = (
         follower.linear_map() if assumes == "aware" and hasattr(follower, "linear_map") else None
     )
-    leader_agent = PaperLeader(
-        model, partition, task, posture, w_leader, gain, synergy=synergy, damping=damping
-    )
     resolved["leader"] = {"type": ltype, "assumes": assumes, "weights": l_over}
+    if ltype == "paper":
+        leader_agent: Any = PaperLeader(
+            model, partition, task, posture, w_leader, gain, synergy=synergy, damping=damping
+        )
+    else:
+        leader_agent, follower = _human_leader(
+            r,
+            lead,
+            ltype,
+            base,
+            model,
+            partition,
+            task,
+            gain,
+            damping,
+            weights={**weights, **l_over},
+            synergy=synergy,
+            ftype=ftype,
+            follower=follower,
+            q0=q0,
+            resolved=resolved,
+        )
 
     _warn_conditions(ftype, fol, gain, posture.gains[partition.active_idx], file)
 
@@ -440,6 +472,75 @@ class _located:
         if exc is None or isinstance(exc, ConfigError) or not isinstance(exc, PinfollowError):
             return False
         raise self.reader.error(self.key, str(exc)) from exc
+
+
+def _human_leader(
+    r: _Reader,
+    lead: Mapping[str, Any],
+    ltype: str,
+    base: Path,
+    model: Any,
+    partition: JointPartition,
+    task: FrameTask,
+    gain: float,
+    damping: Damping,
+    *,
+    weights: dict[str, Any],
+    synergy: np.ndarray | None,
+    ftype: str,
+    follower: Follower,
+    q0: np.ndarray,
+    resolved: dict[str, Any],
+) -> tuple[Any, Follower]:
+    """``leader.type`` simulated-human or recorded (may replace the follower, may set q0).
+
+    A simulated participant with a centralized follower is condition HC: the participant
+    moves every joint itself. A recording sets the leader joints' initial values.
+    """
+    active = partition.leader_names + partition.follower_names
+    if ltype == "recorded":
+        rec = r.string("leader.recording", r.get("leader", "recording", cfg=lead))
+        path = (base / rec).resolve()
+        for name in partition.leader_names:
+            joint = model.joints[model.getJointId(name)]
+            if joint.nq != 1 or joint.nv != 1:
+                raise r.error("leader.recording", f"joint {name!r} has more than one coordinate")
+        with _located(r, "leader.recording"):
+            times, angles = read_recording(path, partition.leader_names)
+            leader = RecordedLeader(partition, times, angles, resolved["simulation"]["dt"])
+        start = leader.position(0.0)
+        for name, value in zip(partition.leader_names, start, strict=True):
+            q0[model.joints[model.getJointId(name)].idx_q] = value
+            resolved["simulation"]["initial"][name] = float(value)
+        resolved["leader"]["recording"] = str(path)
+        return leader, follower
+    with _located(r, "leader.participant"):
+        participant = Participant.from_mapping(
+            r.mapping("leader.participant", lead.get("participant") or {})
+        )
+        _only_active(r, "leader.participant.weights", participant.weights, active)
+        w_human = tangent_vector(model, {**weights, **participant.weights}, active, default=1.0)
+        post = resolved["posture"]
+        human_posture = posture_from_names(
+            model, post["reference"], {**post["gains"], **participant.posture_gains}
+        )
+        mode = "all" if ftype == "centralized" else ("aware" if synergy is not None else "paper")
+        leader = SimulatedHuman(
+            model,
+            partition,
+            task,
+            human_posture,
+            w_human,
+            participant.gain or gain,
+            participant,
+            mode=mode,
+            synergy=synergy,
+            damping=damping,
+        )
+        if mode == "all":
+            follower = ParticipantJoints(model, partition, task, human_posture, leader)
+    resolved["leader"]["participant"] = participant.to_mapping()
+    return leader, follower
 
 
 def _build_robot(r: _Reader, base: Path, with_visuals: bool, resolved: dict[str, Any]) -> Robot:
