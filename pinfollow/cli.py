@@ -52,7 +52,49 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("config", help="YAML config")
     check.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     _add_common(check)
+    _add_sweep(sub)
+    _add_experiment(sub)
     return parser
+
+
+def _add_sweep(sub: argparse._SubParsersAction) -> None:
+    sweep = sub.add_parser("sweep", help="run the Cartesian product of config overrides")
+    sweep.add_argument("config", help="YAML config")
+    sweep.add_argument(
+        "--grid",
+        action="append",
+        default=[],
+        required=True,
+        metavar="KEY=V1,V2,...",
+        help="a config key and its values (repeat for a product), e.g. follower.alpha=10,20,40",
+    )
+    sweep.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    sweep.add_argument(
+        "--reference",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="overrides of a reference run: adds joint_error, task_error, nullspace_error",
+    )
+    sweep.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel runs")
+    sweep.add_argument("--out", required=True, help="output folder (results.csv, runs/)")
+    sweep.add_argument("--metric", help="metric of the plot (default: distance_error)")
+    sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_common(sweep)
+
+
+def _add_experiment(sub: argparse._SubParsersAction) -> None:
+    exp = sub.add_parser(
+        "experiment", help="the paper's protocol (fig. 5): conditions x simulated participants"
+    )
+    exp.add_argument("config", help="YAML config with leader.type: simulated-human")
+    exp.add_argument("--participants", type=int, default=10, help="participants (default 10)")
+    exp.add_argument("--seed", type=int, default=0, help="seed of the participants (default 0)")
+    exp.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    exp.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel runs")
+    exp.add_argument("--out", required=True, help="output folder")
+    exp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_common(exp)
 
 
 def _config_path(arg: str | None) -> Path:
@@ -137,7 +179,85 @@ def cmd_check(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"run": cmd_run, "check": cmd_check}
+def _pairs(items: Sequence[str], flag: str) -> dict:
+    """``KEY=VALUE`` strings → {dotted key: YAML value}."""
+    import yaml
+
+    from .errors import ConfigError
+
+    out = {}
+    for item in items:
+        if "=" not in item:
+            raise ConfigError(f"{flag} expects KEY=VALUE, got {item!r}")
+        key, _, text = item.partition("=")
+        try:
+            out[key.strip()] = yaml.safe_load(text) if text.strip() else None
+        except yaml.YAMLError:
+            out[key.strip()] = text
+    return out
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """``pinfollow sweep``: runs of a grid → results.csv, runs/<hash>/, sweep.png."""
+    from .errors import ConfigError
+    from .sweep import parse_grid, plot_sweep, run_sweep
+
+    if args.jobs < 1:
+        raise ConfigError(f"--jobs expects a positive integer, got {args.jobs}")
+    grid = parse_grid(args.grid)
+    reference = _pairs(args.reference, "--reference") if args.reference else None
+    result = run_sweep(
+        args.config,
+        grid,
+        jobs=args.jobs,
+        out=args.out,
+        reference=reference,
+        fixed=_pairs(args.overrides, "--set"),
+        progress=not args.no_progress,
+    )
+    metric = args.metric or ("joint_error" if reference else "distance_error")
+    plot = plot_sweep(result, Path(args.out) / "sweep.png", metric)
+    print(
+        f"{len(result.rows)} runs ({result.ran} run now, {result.skipped} already done, "
+        f"{len(result.failed)} failed) in {result.seconds:.1f} s with {args.jobs} job(s)"
+    )
+    print(f"wrote {args.out}/results.csv" + (f", {plot.name}" if plot else ""))
+    for row in result.failed:
+        print(f"  failed {row['run']}: {row['error']}", file=sys.stderr)
+    return 1 if result.failed else 0
+
+
+def cmd_experiment(args: argparse.Namespace) -> int:
+    """``pinfollow experiment``: fig. 5 → metrics.csv, percent_of_hc.csv, fig5.png."""
+    from .errors import ConfigError
+    from .experiment import FIG5_METRICS, run_experiment
+
+    if args.jobs < 1:
+        raise ConfigError(f"--jobs expects a positive integer, got {args.jobs}")
+    res = run_experiment(
+        args.config,
+        participants=args.participants,
+        seed=args.seed,
+        jobs=args.jobs,
+        out=args.out,
+        overrides=_pairs(args.overrides, "--set"),
+        progress=not args.no_progress,
+    )
+    print(
+        f"{len(res.rows)} runs ({len(res.participants)} participants, seed {args.seed}) "
+        f"in {res.seconds:.1f} s with {args.jobs} job(s)"
+    )
+    print("median % of HC:")
+    med = res.median_percent()
+    names = {m: m.replace("mean_abs_", "") for m in FIG5_METRICS}
+    print("  " + "condition".ljust(10) + "".join(n.rjust(16) for n in names.values()))
+    for cond, vals in med.items():
+        print("  " + cond.ljust(10) + "".join(f"{vals[m]:16.1f}" for m in FIG5_METRICS))
+    print(f"wrote {args.out}/metrics.csv, percent_of_hc.csv, fig5.png")
+    return 0
+
+
+COMMANDS = {"run": cmd_run, "check": cmd_check, "sweep": cmd_sweep, "experiment": cmd_experiment}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
