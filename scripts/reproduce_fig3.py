@@ -1,0 +1,106 @@
+"""Fig. 3 of the paper: the 3-link sagittal arm (section IV).
+
+(b) joint trajectories of the centralized solution, W = diag(1, .1, .05), against the
+leader-follower controller, W = diag(1, .1, .5); (c) the mismatch: joint error vs the
+centralized solution when the leader and the follower assume different elbow weights w_F.
+Writes docs/fig3.png and prints the numbers quoted in docs/reproduction.md.
+
+    python scripts/reproduce_fig3.py [--jobs 2] [--runs runs/fig3] [--png docs/fig3.png]
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.colors import LogNorm
+
+import pinfollow as pf
+from pinfollow.sweep import run_sweep
+
+ROOT = Path(__file__).resolve().parent.parent
+CONFIG = ROOT / "configs" / "paper_3link.yaml"
+CENTRALIZED = {"follower.type": "centralized", "weights.elbow": 0.05}
+MISMATCH = [0.05, 0.1, 0.2, 0.4, 0.8, 1.6]
+JOINTS = ["hip", "shoulder", "elbow"]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--runs", default=str(ROOT / "runs" / "fig3"))
+    ap.add_argument("--png", default=str(ROOT / "docs" / "fig3.png"))
+    args = ap.parse_args()
+
+    ref = pf.simulate(pf.load_config(CONFIG, CENTRALIZED))
+    lf = pf.simulate(pf.load_config(CONFIG))
+    mism = run_sweep(
+        CONFIG,
+        {"leader.weights.elbow": MISMATCH, "follower.weights.elbow": MISMATCH},
+        jobs=args.jobs,
+        out=Path(args.runs) / "mismatch",
+        reference=CENTRALIZED,
+    )
+
+    fig, ax = plt.subplots(1, 3, figsize=(17, 4.6), constrained_layout=True)
+    colors = ["tab:blue", "tab:orange", "tab:green"]
+    for a, t_max, title in (
+        (ax[0], 40.0, "(b) joint angles, 0-40 s"),
+        (ax[1], 2.0, "(b) zoom on the onset, 0-2 s"),
+    ):
+        sel = ref.t <= t_max
+        for i, (name, c) in enumerate(zip(JOINTS, colors, strict=True)):
+            a.plot(ref.t[sel], ref.q[sel, i], "--", color=c, label=f"q{i + 1} {name}, centralized")
+            a.plot(lf.t[sel], lf.q[sel, i], "-", color=c, label=f"q{i + 1} {name}, leader-follower")
+        a.set_xlabel("time [s]")
+        a.set_ylabel("joint angle [rad]")
+        a.set_title(title)
+    ax[0].legend(fontsize=7, ncol=2)
+
+    Z = np.full((len(MISMATCH), len(MISMATCH)), np.nan)
+    for r in mism.rows:
+        Z[
+            MISMATCH.index(r["leader.weights.elbow"]), MISMATCH.index(r["follower.weights.elbow"])
+        ] = r["joint_error"]
+    im = ax[2].imshow(Z, origin="lower", cmap="viridis", norm=LogNorm())
+    ax[2].set_xticks(range(len(MISMATCH)), [f"{v:g}" for v in MISMATCH])
+    ax[2].set_yticks(range(len(MISMATCH)), [f"{v:g}" for v in MISMATCH])
+    ax[2].set_xlabel("elbow w_F assumed by the follower")
+    ax[2].set_ylabel("elbow w_F assumed by the leader")
+    ax[2].set_title("(c) joint error vs centralized [rad] (log colour)")
+    for i in range(len(MISMATCH)):
+        for j in range(len(MISMATCH)):
+            ax[2].text(j, i, f"{Z[i, j]:.3f}", ha="center", va="center", fontsize=7, color="w")
+    fig.colorbar(im, ax=ax[2])
+    fig.suptitle("Fig. 3 reproduced: 3-link arm, γ = 0.1, K = diag(2, 0, 0), α = 10, dt = 0.01 s")
+    Path(args.png).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.png, dpi=110)
+    print(f"wrote {args.png}")
+
+    d = np.abs(lf.q - ref.q)
+    for t in (0.2, 1.0, 5.0, 20.0, 80.0):
+        k = int(round(t / lf.dt))
+        print(f"|q_LF - q_C| at t = {t:g} s: {np.round(d[k], 4).tolist()} rad")
+    print(
+        f"peak |hip| leader-follower {np.abs(lf.q[:, 0]).max():.4f} rad, "
+        f"centralized {np.abs(ref.q[:, 0]).max():.4f} rad"
+    )
+    print(
+        f"final error leader-follower {lf.metrics()['final_error']:.2e} m, "
+        f"centralized {ref.metrics()['final_error']:.2e} m"
+    )
+    print("mismatch joint error (rows: leader w_F, columns: follower w_F):")
+    print("        " + "".join(f"{v:8g}" for v in MISMATCH))
+    for i, v in enumerate(MISMATCH):
+        print(f"{v:8g}" + "".join(f"{z:8.4f}" for z in Z[i]))
+    spread = np.nanmax(Z, axis=0) - np.nanmin(Z, axis=0)
+    print("range over the leader's assumption, by follower w_F:", np.round(spread, 4).tolist())
+
+
+if __name__ == "__main__":
+    main()
