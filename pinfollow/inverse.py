@@ -78,8 +78,10 @@ def smallest_eigenvalue(A: np.ndarray) -> float:
 def solve_spd(A: np.ndarray, r: np.ndarray) -> np.ndarray:
     """Solve ``A y = r`` for a small symmetric positive definite ``A``.
 
-    m ≤ 3 in closed form (Cramer's rule on Python floats, no LAPACK call overhead),
-    larger with ``np.linalg.solve``.
+    m ≤ 2 in closed form (Cramer's rule on Python floats, no LAPACK call overhead),
+    m = 3 by an unrolled LDLᵀ factorisation (Cramer's rule loses about cond(A)² in
+    accuracy at m = 3, which ruins ``J N = 0`` for weight ratios of 1e4), larger with
+    ``np.linalg.solve``.
     """
     m = A.shape[0]
     if m == 1:
@@ -92,17 +94,17 @@ def solve_spd(A: np.ndarray, r: np.ndarray) -> np.ndarray:
     if m == 3:
         (a, b, c), (_, d, e), (_, _, f) = A.tolist()
         r0, r1, r2 = float(r[0]), float(r[1]), float(r[2])
-        # cofactors of the symmetric matrix [[a b c] [b d e] [c e f]]
-        c00, c01, c02 = d * f - e * e, c * e - b * f, b * e - c * d
-        c11, c12, c22 = a * f - c * c, b * c - a * e, a * d - b * b
-        det = a * c00 + b * c01 + c * c02
-        return np.array(
-            [
-                (c00 * r0 + c01 * r1 + c02 * r2) / det,
-                (c01 * r0 + c11 * r1 + c12 * r2) / det,
-                (c02 * r0 + c12 * r1 + c22 * r2) / det,
-            ]
-        )
+        # A = L D Lᵀ with L unit lower triangular (backward stable for SPD A)
+        l10, l20 = b / a, c / a
+        d1 = d - l10 * b
+        l21 = (e - l20 * b) / d1
+        d2 = f - l20 * c - l21 * l21 * d1
+        y1 = r1 - l10 * r0
+        y2 = r2 - l20 * r0 - l21 * y1
+        x2 = y2 / d2
+        x1 = y1 / d1 - l21 * x2
+        x0 = r0 / a - l10 * x1 - l20 * x2
+        return np.array([x0, x1, x2])
     return np.linalg.solve(A, r)
 
 
