@@ -121,8 +121,8 @@ def test_zero_weight_equals_small_weight_limit(problem, data):
     J, w = problem
     n = J.shape[1]
     zeros = data.draw(st.lists(st.integers(0, n - 1), min_size=1, max_size=n - 1, unique=True))
-    # the small-weight solution differs from the limit by O(eps / (w |J_z|^2))
-    assume(np.linalg.norm(J[:, zeros], axis=0).min() > 0.2)
+    # the small-weight solution differs from the limit by O(eps / (w s_min(J_z)^2))
+    assume(np.linalg.svd(J[:, zeros], compute_uv=False).min() > 0.2)
     w = np.maximum(w, 0.5)
     w[zeros] = 0.0
     w_small = np.where(w == 0.0, 1e-9, w)
