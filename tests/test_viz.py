@@ -52,17 +52,35 @@ def arm():
 def run_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
     subprocess.run(
-        [sys.executable, "-m", "pinfollow", "run", str(CONFIG), "--out", str(out),
-         "--set", "simulation.duration=1.0", "--no-plot"],
-        check=True, capture_output=True, cwd=ROOT,
+        [
+            sys.executable,
+            "-m",
+            "pinfollow",
+            "run",
+            str(CONFIG),
+            "--out",
+            str(out),
+            "--set",
+            "simulation.duration=1.0",
+            "--no-plot",
+        ],
+        check=True,
+        capture_output=True,
+        cwd=ROOT,
     )
     return out
 
 
 def make_scene(arm, leader=("hip", "shoulder"), follower=("elbow",)):
     spec = describe_scene(
-        arm.model, arm.visual_model, leader=leader, follower=follower, frame="hand",
-        targets=TARGETS, axis_index=[0, 2], q0=Q0,
+        arm.model,
+        arm.visual_model,
+        leader=leader,
+        follower=follower,
+        frame="hand",
+        targets=TARGETS,
+        axis_index=[0, 2],
+        q0=Q0,
     )
     rec = SceneRecorder()
     vis = meshcat.Visualizer(window=rec)
@@ -203,8 +221,9 @@ def test_live_viewer_paces_to_speed_without_waiting_for_display(arm):
         slept.append(s)
         clock[0] += s
 
-    viewer = LiveViewer(scene, n_targets=2, target_duration=0.5, speed=2.0,
-                        clock=lambda: clock[0], sleep=fake_sleep)
+    viewer = LiveViewer(
+        scene, n_targets=2, target_duration=0.5, speed=2.0, clock=lambda: clock[0], sleep=fake_sleep
+    )
     with viewer:
         for k in range(101):
             viewer(k, k * 0.01, Q0 + k * 0.001)
@@ -253,14 +272,15 @@ def test_missing_meshcat_gives_install_hint(run_dir):
         "except PinfollowError as e:\n"
         "    print('ERR', e)\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         cwd=ROOT, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True
+    ).stdout
     assert out.startswith("ERR") and "pip install 'pinfollow[viz]'" in out
 
 
 def test_core_does_not_import_meshcat():
-    code = ("import sys, pinfollow, pinfollow.cli, pinfollow.viz\n"
-            "print('meshcat' in sys.modules)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         cwd=ROOT, check=True).stdout
+    code = "import sys, pinfollow, pinfollow.cli, pinfollow.viz\nprint('meshcat' in sys.modules)"
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True
+    ).stdout
     assert out.strip() == "False"

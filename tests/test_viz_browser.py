@@ -23,8 +23,10 @@ CHROMIUM = find_chromium()
 
 pytestmark = [
     pytest.mark.browser,
-    pytest.mark.skipif(CHROMIUM is None, reason="Chromium is not installed "
-                       "(.ci/install_chromium.sh installs Debian's chromium)"),
+    pytest.mark.skipif(
+        CHROMIUM is None,
+        reason="Chromium is not installed (.ci/install_chromium.sh installs Debian's chromium)",
+    ),
 ]
 
 
@@ -32,9 +34,21 @@ pytestmark = [
 def run_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
     subprocess.run(
-        [sys.executable, "-m", "pinfollow", "run", str(CONFIG), "--out", str(out),
-         "--set", "simulation.duration=2.0", "--no-plot"],
-        check=True, capture_output=True, cwd=ROOT,
+        [
+            sys.executable,
+            "-m",
+            "pinfollow",
+            "run",
+            str(CONFIG),
+            "--out",
+            str(out),
+            "--set",
+            "simulation.duration=2.0",
+            "--no-plot",
+        ],
+        check=True,
+        capture_output=True,
+        cwd=ROOT,
     )
     return out
 

@@ -163,10 +163,13 @@ CHILD = textwrap.dedent(
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGKILL])
 def test_no_orphan_when_the_owner_is_stopped(sig):
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p))
-    owner = subprocess.Popen([sys.executable, "-c", CHILD], stdout=subprocess.PIPE, env=env,
-                             text=True)
+    env = dict(
+        os.environ,
+        PYTHONPATH=os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p),
+    )
+    owner = subprocess.Popen(
+        [sys.executable, "-c", CHILD], stdout=subprocess.PIPE, env=env, text=True
+    )
     try:
         pid = int(owner.stdout.readline())
         assert alive(pid)
@@ -177,4 +180,3 @@ def test_no_orphan_when_the_owner_is_stopped(sig):
         if owner.poll() is None:
             owner.kill()
             owner.wait()
-
