@@ -28,7 +28,7 @@ def orthogonal_velocity(xdot: np.ndarray, e: np.ndarray) -> np.ndarray:
     """Norm of the part of ``ẋ`` orthogonal to ``e``, row by row (0 where ``e = 0``)."""
     ee = np.einsum("ij,ij->i", e, e)
     proj = np.divide(np.einsum("ij,ij->i", xdot, e), ee, out=np.zeros_like(ee), where=ee > 0)
-    return np.linalg.norm(xdot - proj[:, None] * e, axis=1)
+    return np.where(ee > 0, np.linalg.norm(xdot - proj[:, None] * e, axis=1), 0.0)
 
 
 def compute_metrics(
