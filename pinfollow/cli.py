@@ -22,7 +22,10 @@ EXIT_USER_ERROR = 2
 
 
 def _add_common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--debug", action="store_true", help="show tracebacks of errors")
+    # SUPPRESS: a subcommand's unset --debug must not reset `pinfollow --debug COMMAND`
+    p.add_argument(
+        "--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks of errors"
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
