@@ -38,10 +38,11 @@ from .robot import Robot, joint_configuration, load_robot
 from .scenario import Scenario
 from .task import FrameTask
 
-#: The default scenario of ``pinfollow run`` without a config.
-DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "default.yaml"
+#: The default scenario of ``pinfollow run`` without a config: the 3-D human reaching with
+#: a prosthetic elbow.
+DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "human_prosthetic_elbow.yaml"
 if not DEFAULT_CONFIG.is_file():  # installed as a wheel
-    DEFAULT_CONFIG = Path(__file__).resolve().parent / "configs" / "default.yaml"
+    DEFAULT_CONFIG = Path(__file__).resolve().parent / "configs" / "human_prosthetic_elbow.yaml"
 
 
 class PinfollowWarning(UserWarning):

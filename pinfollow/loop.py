@@ -53,8 +53,8 @@ def simulate(scenario: Scenario, on_step: StepCallback | None = None) -> Traject
     t_rec = np.arange(n_rows) * dt
     q_rec = np.empty((n_rows, model.nq))
     qdot_rec = np.zeros((n_rows, model.nv))
-    x_rec = np.empty((n_rows, m))
-    xdot_rec = np.empty((n_rows, m))
+    pos_rec = np.empty((n_rows, 3))  # the frame's world position; the task keeps `rows`
+    vel_rec = np.empty((n_rows, 3))  # its linear velocity J6[:3] q̇
     vF_rec = np.empty((n_rows, m))
     xd_rec = np.stack([scenario.target_at(t) for t in t_rec]) if n_rows else np.empty((0, m))
 
@@ -68,27 +68,26 @@ def simulate(scenario: Scenario, on_step: StepCallback | None = None) -> Traject
         qdot = qdot_rec[k]  # filled in place: the leader's, then the follower's coordinates
         x_d = xd_rec[k]
         J6 = pin.computeFrameJacobian(model, data, q, frame_id, pin.LOCAL_WORLD_ALIGNED)
-        x_rec[k] = data.oMf[frame_id].translation[rows]
+        pos_rec[k] = data.oMf[frame_id].translation
         qdot[lead] = leader.command(q, x_d, t_rec[k])
         if informed:
             follower.set_target(x_d)
         qdot[foll] = follower.step(q, xdot_prev, dt, qdot)
         vF_rec[k] = follower.v_F  # the estimate used over this step (after its update)
-        xdot = xdot_rec[k]
-        np.dot(J6[rows], qdot, out=xdot)  # qdot is zero on joints that do not move
+        np.dot(J6[:3], qdot, out=vel_rec[k])  # qdot is zero on joints that do not move
         q_rec[k] = q
         if on_step is not None:
             on_step(k, float(t_rec[k]), q_rec[k])
         if k < n:
             q = pin.integrate(model, q, qdot * dt)
-            xdot_prev = xdot
+            xdot_prev = vel_rec[k, rows]
 
     return Trajectory(
         t=t_rec,
         q=q_rec,
         qdot=qdot_rec,
-        x=x_rec,
-        xdot=xdot_rec,
+        x=pos_rec[:, rows],
+        xdot=vel_rec[:, rows],
         v_F=vF_rec,
         x_d=xd_rec,
         q_names=coordinate_names(model, "q", tangent=False),

@@ -40,9 +40,9 @@ def plot_trajectory(
 
     ax = axes[0, 1]
     err = np.linalg.norm(traj.x - traj.x_d, axis=1)
-    ax.semilogy(t, np.maximum(err, 1e-12), color="k", label="‖x − x_d‖")
+    ax.semilogy(t, np.where(err > 0, err, np.nan), color="k", label="‖x − x_d‖")
     vf = np.linalg.norm(traj.v_F, axis=1)
-    ax.semilogy(t, np.maximum(vf, 1e-12), color="tab:purple", lw=1, label="‖v_F‖ [m/s]")
+    ax.semilogy(t, np.where(vf > 0, vf, np.nan), color="tab:purple", lw=1, label="‖v_F‖ [m/s]")
     ax.set_ylabel("task error [m]")
     ax.set_title("task error and intent estimate")
     ax.legend(loc="best", fontsize=8)

@@ -1,8 +1,8 @@
-# The default run: a prosthetic-elbow reach on the 3-link sagittal arm with the settings
+# A prosthetic-elbow reach on the 3-link sagittal arm with the settings
 # of the paper's experiment (section V): alpha = 40, W = diag(1, 1, .15),
 # K = diag(2, .2, 0), q_hat = [0, -2.7, 0]. The model-based leader reaches four targets
 # in front of the body, 6 s each, with gamma = 1.
-name: default
+name: sagittal_reach
 model:
   urdf: ../urdf/sagittal_arm.urdf
 partition:

@@ -1,0 +1,261 @@
+"""Benchmark of the control step against Pinocchio's own kinematics and against pink.
+
+Every figure is a ratio to a baseline measured in the same process, because machines are
+noisy: the baseline is ``pin.forwardKinematics`` + ``pin.computeFrameJacobian`` on the same
+model (the least a follower step has to do).
+
+    python scripts/bench_step.py                       # print the table
+    python scripts/bench_step.py --save out.json       # also save the figures
+    python scripts/bench_step.py --compare a.json b.json
+
+Figures (median over >= 2000 calls after warm-up, timed in batches of 20 calls):
+  follower   one follower step: measurements in, joint velocities out, estimate updated
+  plain      the same step without the compiled kernels (plain NumPy reference)
+  loop       one whole simulated step (leader + follower + integrate + record)
+  pink       pink's solve_ik (daqp) on the same robot: frame position + posture tasks
+  trial      CPU time of a 168 s experiment trial (8400 steps at 50 Hz), 3-link arm
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+import pinfollow as pf
+from pinfollow import kernels
+
+ROOT = Path(__file__).resolve().parent.parent
+MODELS = {
+    "3-link": ROOT / "configs" / "paper_3link.yaml",
+    "ur5 (6-DoF)": ROOT / "configs" / "ur5_base_leader.yaml",
+    "human trunk+arm": ROOT / "configs" / "human_prosthetic_elbow.yaml",
+}
+BATCH = 20
+
+
+def time_calls(fn, calls: int, warmup: int = 200) -> dict[str, float]:
+    """Median and 95th percentile of one call [µs], timed in batches of BATCH calls."""
+    for _ in range(warmup):
+        fn()
+    per_call = []
+    for _ in range(max(calls // BATCH, 1)):
+        t0 = time.perf_counter_ns()
+        for _ in range(BATCH):
+            fn()
+        per_call.append((time.perf_counter_ns() - t0) / BATCH / 1e3)
+    per_call.sort()
+    return {
+        "median_us": statistics.median(per_call),
+        "p95_us": per_call[int(0.95 * (len(per_call) - 1))],
+    }
+
+
+def states(scenario: pf.Scenario, n: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Measurements (q, ẋ) from a real run of the scenario, cycled by the benchmark."""
+    traj = pf.simulate(scenario)
+    idx = np.linspace(0, len(traj) - 1, n).astype(int)
+    return [(traj.q[i].copy(), traj.xdot[i].copy()) for i in idx]
+
+
+def bench_model(name: str, path: Path, calls: int) -> dict[str, dict[str, float]]:
+    """All per-step figures of one model."""
+    scenario = pf.load_config(path)
+    model = scenario.robot.model
+    data = model.createData()
+    fid = scenario.task.frame_id
+    samples = states(scenario, 64)
+    it = {"i": 0}
+
+    def sample() -> tuple[np.ndarray, np.ndarray]:
+        it["i"] = (it["i"] + 1) % len(samples)
+        return samples[it["i"]]
+
+    def baseline() -> None:
+        q, _ = sample()
+        pin.forwardKinematics(model, data, q)
+        pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+
+    follower = scenario.follower
+    dt = scenario.dt
+
+    def follower_step() -> None:
+        q, xdot = sample()
+        follower.step(q, xdot, dt)
+
+    def follower_plain() -> None:
+        q, xdot = sample()
+        follower.step_plain(q, xdot, dt)
+
+    out = {
+        "baseline": time_calls(baseline, calls),
+        "follower": time_calls(follower_step, calls),
+        "plain": time_calls(follower_plain, calls),
+    }
+    follower.reset()
+
+    # whole simulated step: a run of `calls` steps, timed as a whole, several times
+    short = pf.load_config(path, {"simulation.duration": calls * scenario.dt})
+    pf.simulate(short)  # warm-up
+    runs = []
+    for _ in range(5):
+        t0 = time.perf_counter_ns()
+        traj = pf.simulate(short)
+        runs.append((time.perf_counter_ns() - t0) / len(traj) / 1e3)
+    out["loop"] = {"median_us": statistics.median(runs), "p95_us": max(runs)}
+
+    pink_time = bench_pink(scenario, samples, calls)
+    if pink_time is not None:
+        out["pink"] = pink_time
+    print(f"  measured {name}", file=sys.stderr)
+    return out
+
+
+def bench_pink(scenario: pf.Scenario, samples: list, calls: int) -> dict[str, float] | None:
+    """pink's solve_ik with a frame-position task and a posture task (daqp backend)."""
+    try:
+        import pink
+        from pink.tasks import FrameTask, PostureTask
+    except ImportError:
+        print(
+            "  pink not installed (pip install pinfollow[bench]): no pink figure", file=sys.stderr
+        )
+        return None
+    model = scenario.robot.model
+    data = model.createData()
+    frame = scenario.task.frame
+    configuration = pink.Configuration(model, data, samples[0][0])
+    frame_task = FrameTask(frame, position_cost=1.0, orientation_cost=0.0)
+    posture_task = PostureTask(cost=1e-2)
+    posture_task.set_target(scenario.posture.reference)
+    target = pin.SE3(np.eye(3), np.zeros(3))
+    it = {"i": 0}
+
+    def pink_step() -> None:
+        it["i"] = (it["i"] + 1) % len(samples)
+        q = samples[it["i"]][0]
+        configuration.update(q)
+        target.translation = configuration.get_transform_frame_to_world(frame).translation + 0.01
+        frame_task.set_target(target)
+        pink.solve_ik(configuration, [frame_task, posture_task], scenario.dt, solver="daqp",
+                      safety_break=False)  # fmt: skip
+
+    return time_calls(pink_step, min(calls, 2000), warmup=50)
+
+
+def bench_trial() -> dict[str, float]:
+    """CPU time of a 168 s trial at 50 Hz (8400 steps) on the 3-link arm, section V settings."""
+    cfg = ROOT / "configs" / "sagittal_reach.yaml"
+    over = {"simulation.dt": 0.02, "simulation.duration": 168.0}
+    scenario = pf.load_config(cfg, over)
+    pf.simulate(pf.load_config(cfg, {"simulation.dt": 0.02, "simulation.duration": 1.0}))
+    cpu = []
+    for _ in range(5):
+        t0 = time.process_time()
+        traj = pf.simulate(scenario)
+        cpu.append(time.process_time() - t0)
+    return {"steps": float(len(traj) - 1), "cpu_s": statistics.median(cpu), "cpu_s_max": max(cpu)}
+
+
+def machine() -> dict[str, str]:
+    """What the figures were measured on."""
+    cpu = platform.processor() or "?"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {
+        "cpu": cpu,
+        "cores": str(os.cpu_count()),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "pinocchio": pin.__version__,
+        "kernels": "numba" if kernels.AVAILABLE else "plain NumPy",
+    }
+
+
+def report(results: dict) -> str:
+    """The table of figures and ratios."""
+    lines = [
+        "machine: " + ", ".join(f"{k} {v}" for k, v in results["machine"].items()),
+        "",
+        "| model | baseline FK+J [µs] | follower step [µs] (× baseline) | plain NumPy step [µs] (×) "
+        "| whole loop step [µs] (×) | pink solve_ik [µs] (pink / follower) |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for name, r in results["models"].items():
+        base = r["baseline"]["median_us"]
+
+        def cell(key: str, r: dict = r, base: float = base) -> str:
+            if key not in r:
+                return "—"
+            v = r[key]["median_us"]
+            return f"{v:.2f} ({v / base:.1f}×)"
+
+        pink_cell = "—"
+        if "pink" in r:
+            p = r["pink"]["median_us"]
+            pink_cell = f"{p:.1f} ({p / r['follower']['median_us']:.0f}× slower)"
+        lines.append(
+            f"| {name} | {base:.2f} | {cell('follower')} | {cell('plain')} | {cell('loop')} | {pink_cell} |"
+        )
+    t = results["trial"]
+    lines += [
+        "",
+        f"168 s experiment trial ({t['steps']:.0f} steps at 50 Hz, 3-link): "
+        f"{t['cpu_s']:.3f} s CPU (median of 5; max {t['cpu_s_max']:.3f} s)",
+    ]
+    return "\n".join(lines)
+
+
+def compare(a_path: str, b_path: str) -> str:
+    """Side-by-side ratios of two saved runs (b relative to a)."""
+    a, b = json.loads(Path(a_path).read_text()), json.loads(Path(b_path).read_text())
+    lines = [f"{'model':18s} {'figure':10s} {'a [µs]':>10s} {'b [µs]':>10s} {'b/a':>6s}"]
+    for name in a["models"]:
+        if name not in b["models"]:
+            continue
+        for key, ra in a["models"][name].items():
+            rb = b["models"][name].get(key)
+            if rb:
+                va, vb = ra["median_us"], rb["median_us"]
+                lines.append(f"{name:18s} {key:10s} {va:10.2f} {vb:10.2f} {vb / va:6.2f}")
+    return "\n".join(lines)
+
+
+def main() -> int:
+    """Command line."""
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--calls", type=int, default=4000, help="calls per figure (default 4000)")
+    parser.add_argument("--save", metavar="FILE", help="save the figures as JSON")
+    parser.add_argument("--compare", nargs=2, metavar=("A", "B"), help="compare two saved runs")
+    parser.add_argument("--models", nargs="*", choices=list(MODELS), help="only these models")
+    args = parser.parse_args()
+    if args.compare:
+        print(compare(*args.compare))
+        return 0
+    results = {"machine": machine(), "models": {}}
+    for name in args.models or MODELS:
+        results["models"][name] = bench_model(name, MODELS[name], args.calls)
+    results["trial"] = bench_trial()
+    print(report(results))
+    if args.save:
+        Path(args.save).write_text(json.dumps(results, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
