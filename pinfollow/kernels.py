@@ -24,7 +24,7 @@ import numpy as np
 from .inverse import WeightedInverse
 from .posture import Posture
 
-try:  # numba is optional: pip install pinfollow[fast]
+try:  # without numba (or with PINFOLLOW_NO_JIT=1) the plain NumPy path runs
     if os.environ.get("PINFOLLOW_NO_JIT"):
         raise ImportError("disabled by PINFOLLOW_NO_JIT")
     from numba import njit
