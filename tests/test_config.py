@@ -6,7 +6,6 @@ import warnings
 
 import numpy as np
 import pytest
-import yaml
 from conftest import DELETE, PAPER_1D, PAPER_3LINK, read_config, set_key, write_config
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -359,10 +358,5 @@ def test_random_yaml_text_raises_only_config_errors(tmp_path_factory, text):
         path.write_text(text)
     except UnicodeEncodeError:
         return
-    try:
+    with pytest.raises(pf.PinfollowError):  # a random text is never a whole config
         pf.load_config(path)
-    except pf.PinfollowError:
-        pass
-    else:  # pragma: no cover - a random text is never a whole config
-        raise AssertionError("a random text loaded as a config")
-    assert yaml is not None

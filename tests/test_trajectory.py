@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import PAPER_3LINK, read_config, set_key
+from conftest import CONTINUOUS_URDF, PAPER_3LINK, read_config, set_key
 
 import pinfollow as pf
 from pinfollow.trajectory import coordinate_names
@@ -60,11 +60,7 @@ def test_joints_with_several_coordinates_are_numbered(continuous_robot, free_fly
 
 
 def test_continuous_joint_run_round_trips(tmp_path):
-    cfg = read_config(PAPER_3LINK)
-    cfg = set_key(cfg, "model.urdf", str((tmp_path / "../").resolve()))  # replaced below
-    from conftest import CONTINUOUS_URDF
-
-    cfg = set_key(cfg, "model.urdf", str(CONTINUOUS_URDF))
+    cfg = set_key(read_config(PAPER_3LINK), "model.urdf", str(CONTINUOUS_URDF))
     cfg = set_key(cfg, "partition", {"leader": ["j1", "wheel"], "follower": ["roll"]})
     cfg = set_key(cfg, "task.frame", "tip")
     cfg = set_key(cfg, "task.axes", ["x", "y", "z"])
