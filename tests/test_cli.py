@@ -13,6 +13,7 @@ from conftest import PAPER_1D, PAPER_3LINK, REPO, read_config, set_key, write_co
 from test_config import ERROR_CASES
 
 from pinfollow import cli
+from pinfollow.config import DEFAULT_CONFIG, load_config
 
 CONTRACT_METRICS = {"final_error", "distance_error", "time_to_reach", "path_deviation"}
 
@@ -64,7 +65,10 @@ def test_run_without_config_runs_the_default(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     code, stdout, err = run_cli(capsys, "run", "--out", "out", "--set", "simulation.duration=1")
     assert code == 0, err
-    check_outputs(tmp_path / "out", ["hip", "shoulder", "elbow"], ["x", "z"])
+    default = load_config(DEFAULT_CONFIG)
+    joints = default.robot.joint_names
+    assert all(default.robot.model.joints[i].nq == 1 for i in range(1, len(joints) + 1))
+    check_outputs(tmp_path / "out", joints, default.task.axes)
 
 
 def test_run_default_out_dir(tmp_path, capsys, monkeypatch):
