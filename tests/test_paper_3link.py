@@ -179,3 +179,29 @@ def test_free_flyer_root_runs_and_keeps_a_valid_configuration():
     assert np.linalg.norm(traj.x[-1] - [0.5, 0.0, 0.5]) < np.linalg.norm(
         traj.x[0] - [0.5, 0.0, 0.5]
     )
+
+
+@pytest.mark.parametrize("ftype", ["intent-filter", "synergy-only", "nullspace-only"])
+def test_compiled_and_plain_follower_ticks_agree(paper_run, ftype):
+    s = short_scenario(follower__type=ftype)
+    plain = pf.IntentFilterFollower(
+        s.robot.model,
+        s.partition,
+        s.task,
+        s.posture,
+        W_LF.diagonal(),
+        10.0,
+        use_synergy=ftype != "nullspace-only",
+        use_nullspace=ftype != "synergy-only",
+        fast=False,
+    )
+    default = s.follower
+    default.reset()
+    xdot = None
+    for k in range(0, 400):
+        q = paper_run.q[k]
+        a = plain.step(q, xdot, 0.01)
+        b = default.step(q, xdot, 0.01)
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(default.v_F, plain.v_F, rtol=0, atol=1e-12)
+        xdot = paper_run.xdot[k]
