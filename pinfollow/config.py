@@ -31,6 +31,13 @@ from .followers import (
     LinearSynergyFollower,
 )
 from .guard import SATURATION_STRATEGIES, GuardedFollower, GuardSettings
+from .human import (
+    Participant,
+    ParticipantJoints,
+    RecordedLeader,
+    SimulatedHuman,
+    read_recording,
+)
 from .inverse import DEFAULT_MAX_DAMPING, DEFAULT_SINGULAR_THRESHOLD, Damping
 from .leaders import LEADER_ASSUMPTIONS, PaperLeader
 from .limits import JointLimits, joint_limits
@@ -42,10 +49,11 @@ from .robot import Robot, joint_configuration, load_robot
 from .scenario import Scenario
 from .task import FrameTask
 
-#: The default scenario of ``pinfollow run`` without a config.
-DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "default.yaml"
+#: The default scenario of ``pinfollow run`` without a config: the 3-D human reaching with
+#: a prosthetic elbow.
+DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "configs" / "human_prosthetic_elbow.yaml"
 if not DEFAULT_CONFIG.is_file():  # installed as a wheel
-    DEFAULT_CONFIG = Path(__file__).resolve().parent / "configs" / "default.yaml"
+    DEFAULT_CONFIG = Path(__file__).resolve().parent / "configs" / "human_prosthetic_elbow.yaml"
 
 
 class PinfollowWarning(UserWarning):
@@ -68,7 +76,13 @@ SCHEMA: dict[str, dict[str, Any] | None] = {
     "task": {"frame": str, "axes": list, "gain": float, "targets": list, "target_duration": float},
     "posture": {"reference": dict, "gains": dict},
     "weights": None,
-    "leader": {"type": str, "assumes": str, "weights": dict},
+    "leader": {
+        "type": str,
+        "assumes": str,
+        "weights": dict,
+        "participant": dict,
+        "recording": str,
+    },
     "follower": {
         "type": str,
         "alpha": float,
@@ -105,9 +119,13 @@ SCHEMA: dict[str, dict[str, Any] | None] = {
 WEIGHT_MIN, WEIGHT_MAX = 1e-9, 1e9
 #: Most steps a simulation may have (its record is kept in memory).
 MAX_STEPS = 10_000_000
+#: Default of ``guard.max_consecutive_faults``: the first faulty measurement raises, as a
+#: bare follower's check does; hardware loops that should ride out a dropped sample set
+#: it to a few ticks.
+DEFAULT_MAX_FAULTS = 0
 #: Keys of ``simulation.measurement`` (the simulated task-velocity sensor).
 MEASUREMENT_KEYS = ("noise", "bias", "delay", "dropout", "seed")
-LEADER_TYPES = ("paper",)
+LEADER_TYPES = ("paper", "simulated-human", "recorded")
 
 
 class _Reader:
@@ -453,10 +471,29 @@ def build_scenario(
     synergy = (
         follower.linear_map() if assumes == "aware" and hasattr(follower, "linear_map") else None
     )
-    leader_agent = PaperLeader(
-        model, partition, task, posture, w_leader, gain, synergy=synergy, damping=damping
-    )
     resolved["leader"] = {"type": ltype, "assumes": assumes, "weights": l_over}
+    if ltype == "paper":
+        leader_agent: Any = PaperLeader(
+            model, partition, task, posture, w_leader, gain, synergy=synergy, damping=damping
+        )
+    else:
+        leader_agent, follower = _human_leader(
+            r,
+            lead,
+            ltype,
+            base,
+            model,
+            partition,
+            task,
+            gain,
+            damping,
+            weights={**weights, **l_over},
+            synergy=synergy,
+            ftype=ftype,
+            follower=follower,
+            q0=q0,
+            resolved=resolved,
+        )
 
     _warn_conditions(ftype, fol, gain, posture.gains[partition.active_idx], file)
 
@@ -499,6 +536,75 @@ class _located:
         if exc is None or isinstance(exc, ConfigError) or not isinstance(exc, PinfollowError):
             return False
         raise self.reader.error(self.key, str(exc)) from exc
+
+
+def _human_leader(
+    r: _Reader,
+    lead: Mapping[str, Any],
+    ltype: str,
+    base: Path,
+    model: Any,
+    partition: JointPartition,
+    task: FrameTask,
+    gain: float,
+    damping: Damping,
+    *,
+    weights: dict[str, Any],
+    synergy: np.ndarray | None,
+    ftype: str,
+    follower: Follower,
+    q0: np.ndarray,
+    resolved: dict[str, Any],
+) -> tuple[Any, Follower]:
+    """``leader.type`` simulated-human or recorded (may replace the follower, may set q0).
+
+    A simulated participant with a centralized follower is condition HC: the participant
+    moves every joint itself. A recording sets the leader joints' initial values.
+    """
+    active = partition.leader_names + partition.follower_names
+    if ltype == "recorded":
+        rec = r.string("leader.recording", r.get("leader", "recording", cfg=lead))
+        path = (base / rec).resolve()
+        for name in partition.leader_names:
+            joint = model.joints[model.getJointId(name)]
+            if joint.nq != 1 or joint.nv != 1:
+                raise r.error("leader.recording", f"joint {name!r} has more than one coordinate")
+        with _located(r, "leader.recording"):
+            times, angles = read_recording(path, partition.leader_names)
+            leader = RecordedLeader(partition, times, angles, resolved["simulation"]["dt"])
+        start = leader.position(0.0)
+        for name, value in zip(partition.leader_names, start, strict=True):
+            q0[model.joints[model.getJointId(name)].idx_q] = value
+            resolved["simulation"]["initial"][name] = float(value)
+        resolved["leader"]["recording"] = str(path)
+        return leader, follower
+    with _located(r, "leader.participant"):
+        participant = Participant.from_mapping(
+            r.mapping("leader.participant", lead.get("participant") or {})
+        )
+        _only_active(r, "leader.participant.weights", participant.weights, active)
+        w_human = tangent_vector(model, {**weights, **participant.weights}, active, default=1.0)
+        post = resolved["posture"]
+        human_posture = posture_from_names(
+            model, post["reference"], {**post["gains"], **participant.posture_gains}
+        )
+        mode = "all" if ftype == "centralized" else ("aware" if synergy is not None else "paper")
+        leader = SimulatedHuman(
+            model,
+            partition,
+            task,
+            human_posture,
+            w_human,
+            participant.gain or gain,
+            participant,
+            mode=mode,
+            synergy=synergy,
+            damping=damping,
+        )
+        if mode == "all":
+            follower = ParticipantJoints(model, partition, task, human_posture, leader)
+    resolved["leader"]["participant"] = participant.to_mapping()
+    return leader, follower
 
 
 def _build_robot(r: _Reader, base: Path, with_visuals: bool, resolved: dict[str, Any]) -> Robot:
@@ -715,7 +821,7 @@ def _guard(
     """``guard:`` wraps the follower in a :class:`GuardedFollower` (unless disabled)."""
     sec = r.section("guard", required=False)
     enabled = _flag(r, "guard.enabled", sec.get("enabled"), True)
-    n_faults = sec.get("max_consecutive_faults", 5)
+    n_faults = sec.get("max_consecutive_faults", DEFAULT_MAX_FAULTS)
     if isinstance(n_faults, bool) or not isinstance(n_faults, int) or n_faults < 0:
         raise r.error(
             "guard.max_consecutive_faults", f"expected an integer >= 0, got {_kind(n_faults)}"
@@ -726,7 +832,10 @@ def _guard(
         max_dt_factor=r.number("guard.max_dt_factor", sec.get("max_dt_factor", 5.0), minimum=1.0),
         max_consecutive_faults=n_faults,
         range_tolerance=r.number(
-            "guard.range_tolerance", sec.get("range_tolerance", 0.1), minimum=0.0, allow_inf=True
+            "guard.range_tolerance",
+            sec.get("range_tolerance", math.inf),
+            minimum=0.0,
+            allow_inf=True,
         ),
         max_task_speed=None
         if speed is None

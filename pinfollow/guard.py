@@ -10,7 +10,8 @@ every tick it
    ============================  ========================  ============================
    fault                          intent estimate ``v_F``   command ``q̇_F``
    ============================  ========================  ============================
-   ``q`` NaN/inf/out of range     held                      zero
+   ``q`` NaN/inf, follower joint
+   out of range                   held                      zero
    ``dt`` ≤ 0, NaN, or > k·dt₀    held                      zero
    ``ẋ`` NaN/inf or implausible   held                      from the held estimate
    ``ẋ`` missing (dropped)        held                      from the held estimate
@@ -53,7 +54,7 @@ from .kinematics import TaskKinematics
 from .limits import JointLimits
 
 #: Fault bits of the ``fault`` column.
-FAULT_Q = 1  #: ``q`` not finite or outside the position limits by more than the tolerance.
+FAULT_Q = 1  #: ``q`` not finite, or a follower joint outside its limits by more than the tolerance.
 FAULT_XDOT = 2  #: ``ẋ`` not finite or faster than the chain can move.
 FAULT_DT = 4  #: ``dt`` not a positive finite number, or much longer than nominal.
 FAULT_DROPPED = 8  #: ``ẋ`` missing after the first tick.
@@ -77,9 +78,12 @@ class GuardSettings:
         nominal_dt: dt₀, the loop's nominal tick [s], > 0.
         max_dt_factor: A ``dt`` above ``max_dt_factor · dt₀`` is a fault (a stalled loop).
         max_consecutive_faults: Faulty ticks in a row that are handled; one more raises
-            :class:`MeasurementError` (0: the first fault raises).
-        range_tolerance: How far ``q`` may lie outside a position limit before it is a
-            fault [rad or m] (``inf``: never).
+            :class:`MeasurementError` (0, the default: the first fault raises, as the
+            bare followers' own check does).
+        range_tolerance: How far a follower joint's ``q`` may lie outside its position
+            limits before it is a fault [rad or m]; ``inf`` (the default): never, the
+            limits then only keep the command from pushing further out. 0.1 rad suits
+            an encoder on a prosthetic joint.
         max_task_speed: ‖ẋ‖ above this is a fault [m/s]; ``None``: ``task_speed_factor ·
             Σᵢ ‖Jᵢ(q)‖ v̄ᵢ`` over the active joints (what the chain can produce at its
             velocity limits), no check when a limit is infinite.
@@ -94,8 +98,8 @@ class GuardSettings:
 
     nominal_dt: float
     max_dt_factor: float = 5.0
-    max_consecutive_faults: int = 5
-    range_tolerance: float = 0.1
+    max_consecutive_faults: int = 0
+    range_tolerance: float = math.inf
     max_task_speed: float | None = None
     task_speed_factor: float = 2.0
     singular_threshold: float = 1e-3
@@ -153,15 +157,16 @@ class GuardedFollower(Follower):
     """Any follower behind measurement checks, joint limits and conditioning records.
 
     Attributes it does not define itself (``alpha``, ``inverse``, ``set_target``,
-    ``linear_map`` …) are those of the wrapped follower.
+    ``linear_map`` …) are those of the wrapped follower, for reading and for setting.
 
     Args:
         follower: The follower to protect.
         settings: Fault and saturation settings.
         limits: Limits of the follower's coordinates (in the follower's order), or
             ``None`` to leave the command unlimited.
-        observed: Limits of the active joints (leader then follower), for the range check
-            of ``q`` and the derived bound on ‖ẋ‖, or ``None`` for neither.
+        observed: Limits of the active joints (leader then follower), for the derived
+            bound on ‖ẋ‖, or ``None`` for no derived bound. (The range check of ``q``
+            uses ``limits``: the follower's own joints; the leader is only observed.)
 
     Attributes:
         inner: The wrapped follower.
@@ -217,6 +222,7 @@ class GuardedFollower(Follower):
         self.last_record = np.full(len(self.diagnostic_names), np.nan)
         self._zero = np.zeros(self._n_f)
         self.reset()
+        self._sealed = True
 
     def _follower_names(self) -> list[str]:
         model, out = self.inner.model, []
@@ -231,6 +237,13 @@ class GuardedFollower(Follower):
         if name == "inner":  # not yet set (copying, unpickling)
             raise AttributeError(name)
         return getattr(self.inner, name)
+
+    def __setattr__(self, name: str, value) -> None:
+        # after construction, attributes the guard does not own are the wrapped follower's
+        if "_sealed" not in self.__dict__ or name in self.__dict__:
+            object.__setattr__(self, name, value)
+        else:
+            setattr(self.inner, name, value)
 
     @property
     def v_F(self) -> np.ndarray:  # noqa: D102 (the wrapped follower's estimate)
@@ -299,8 +312,8 @@ class GuardedFollower(Follower):
         if not q_ok:
             faults |= FAULT_Q
             why.append(f"q is not finite: {q.tolist()}")
-        elif self.observed is not None:
-            out = self.observed.violations(q, self.settings.range_tolerance)
+        elif self.limits is not None:
+            out = self.limits.violations(q, self.settings.range_tolerance)
             if out:
                 q_ok = False
                 faults |= FAULT_Q

@@ -51,7 +51,7 @@ def row(config: Path, alpha: float, noise: float, seed: int) -> dict[str, float]
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("config", nargs="?", default=str(ROOT / "configs" / "default.yaml"))
+    parser.add_argument("config", nargs="?", default=str(ROOT / "configs" / "sagittal_reach.yaml"))
     parser.add_argument("--noise", type=float, default=0.02, help="sigma of the xdot noise [m/s]")
     parser.add_argument("--alphas", type=float, nargs="+", default=[2, 5, 10, 20, 40])
     parser.add_argument("--seed", type=int, default=0)

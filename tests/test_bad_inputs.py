@@ -253,7 +253,7 @@ def test_bad_urdf(tmp_path, text, parts):
 
 
 def strict_guard():
-    g = build({"guard.max_consecutive_faults": 0}).follower
+    g = build({"guard.max_consecutive_faults": 0, "guard.range_tolerance": 0.1}).follower
     g.reset()
     g.step(Q0, None, 0.01)
     return g
@@ -312,9 +312,7 @@ def xxe_urdf(tmp_path: Path) -> Path:
 
 
 def laughs_urdf(tmp_path: Path) -> Path:
-    ents = ['<!ENTITY l0 "lol">'] + [
-        f'<!ENTITY l{i} "{f"&l{i - 1};" * 10}">' for i in range(1, 10)
-    ]
+    ents = ['<!ENTITY l0 "lol">'] + [f'<!ENTITY l{i} "{f"&l{i - 1};" * 10}">' for i in range(1, 10)]
     path = tmp_path / "laughs.urdf"
     path.write_text(
         f'<?xml version="1.0"?>\n<!DOCTYPE robot [ {"".join(ents)} ]>\n'
@@ -423,7 +421,12 @@ def measurement():
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(measurement(), min_size=1, max_size=40), st.sampled_from(["redistribute", "scale"]))
 def test_faulty_streams_never_give_a_command_outside_the_limits(stream, strategy):
-    g = build({"guard.max_consecutive_faults": 10_000, "limits.saturation": strategy}).follower
+    over = {
+        "guard.max_consecutive_faults": 10_000,
+        "guard.range_tolerance": 0.1,
+        "limits.saturation": strategy,
+    }
+    g = build(over).follower
     g.reset()
     lim = g.limits
     for q, xdot, dt in stream:

@@ -16,12 +16,16 @@ from pinfollow.noise import MeasurementModel, estimate_noise_gain
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER_3LINK = ROOT / "configs" / "paper_3link.yaml"
-DEFAULT = ROOT / "configs" / "default.yaml"
+DEFAULT = ROOT / "configs" / "sagittal_reach.yaml"
 Q0 = np.array([0.0, -2.7, 0.5235987755982988])
 
 
+HARDWARE = {"guard.max_consecutive_faults": 5, "guard.range_tolerance": 0.1}
+
+
 def guard(**over):
-    return pf.load_config(DEFAULT, over).follower
+    """A guarded follower set up as on hardware: rides out 5 faults, checks the range of q."""
+    return pf.load_config(DEFAULT, {**HARDWARE, **over}).follower
 
 
 def warmed(**over):
@@ -132,7 +136,8 @@ def test_a_late_tick_cannot_make_the_estimate_overshoot():
 
 
 def test_simulation_with_a_dropping_sensor_survives_isolated_drops():
-    s = pf.load_config(DEFAULT, {"simulation.measurement": {"dropout": 0.2, "seed": 3}})
+    over = {**HARDWARE, "simulation.measurement": {"dropout": 0.2, "seed": 3}}
+    s = pf.load_config(DEFAULT, over)
     traj = pf.simulate(s)
     assert traj.info["guard"]["dropped xdot"] > 100
     assert np.all(np.isfinite(traj.qdot))

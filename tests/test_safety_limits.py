@@ -14,7 +14,7 @@ from pinfollow.limits import joint_limits
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER_3LINK = ROOT / "configs" / "paper_3link.yaml"
-DEFAULT = ROOT / "configs" / "default.yaml"
+DEFAULT = ROOT / "configs" / "sagittal_reach.yaml"
 
 
 def test_limits_come_from_the_urdf():
@@ -79,6 +79,7 @@ def two_joint_follower(**limits):
         "partition.leader": ["hip"],
         "partition.follower": ["shoulder", "elbow"],
         "posture.gains": {"hip": 2.0},
+        "guard.max_consecutive_faults": 5,
         **limits,
     }
     return pf.load_config(DEFAULT, over)

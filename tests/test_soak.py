@@ -14,7 +14,7 @@ import pytest
 import pinfollow as pf
 
 ROOT = Path(__file__).resolve().parent.parent
-DEFAULT = ROOT / "configs" / "default.yaml"
+DEFAULT = ROOT / "configs" / "sagittal_reach.yaml"
 TICKS = 1_000_000
 
 
