@@ -169,3 +169,23 @@ def test_guard_refuses_to_wrap_twice():
     s = pf.load_config(PAPER_3LINK)
     with pytest.raises(pf.PinfollowError, match="already guarded"):
         GuardedFollower(s.follower, GuardSettings(nominal_dt=0.01))
+
+
+def test_margin_keeps_the_command_away_from_the_limit():
+    s = pf.load_config(PAPER_3LINK, {"limits.margin": 0.05})
+    lim = s.follower.limits
+    lo, hi = lim.velocity_bounds(np.array([0.0, 0.0, 2.54]), 0.01)
+    assert hi[0] == pytest.approx(1.0)  # 2.6 − 0.05 − 2.54 = 0.01 rad in 0.01 s
+    lo, hi = lim.velocity_bounds(np.array([0.0, 0.0, 2.57]), 0.01)
+    assert hi[0] == 0.0  # inside the margin: may only move back
+
+
+def test_config_paths_are_relative_to_the_config_file(tmp_path, monkeypatch):
+    folder = tmp_path / "study"
+    folder.mkdir()
+    (folder / "arm.urdf").write_text((ROOT / "urdf" / "sagittal_arm.urdf").read_text())
+    text = PAPER_3LINK.read_text().replace("../urdf/sagittal_arm.urdf", "arm.urdf")
+    (folder / "run.yaml").write_text(text)
+    monkeypatch.chdir(tmp_path)  # not the config's folder
+    s = pf.load_config(Path("study") / "run.yaml")
+    assert s.robot.urdf_path == (folder / "arm.urdf").resolve()
