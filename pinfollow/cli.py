@@ -258,6 +258,23 @@ def cmd_check(args: argparse.Namespace) -> int:
         f"  task       frame {s.task.frame!r} on axes {', '.join(s.task.axes)}; {len(s.targets)} target(s)"
     )
     print(f"  run        {s.n_steps} steps of {s.dt:g} s")
+    limits = getattr(s.follower, "limits", None)
+    if limits is not None:
+        shown = ", ".join(
+            f"{n} [{lo:g}, {hi:g}] at {v:g}/s"
+            for n, lo, hi, v in zip(
+                limits.names, limits.lower, limits.upper, limits.velocity, strict=True
+            )
+        )
+        print(f"  limits     {shown}; saturation {s.config['limits']['saturation']}")
+    guard = s.config.get("guard")
+    if guard and guard.get("enabled"):
+        n = guard["max_consecutive_faults"]
+        print(
+            "  guard      "
+            + ("the first faulty measurement raises" if n == 0 else f"rides out {n} faulty ticks")
+            + f"; near-singular below sigma = {guard['singular_threshold']:g}"
+        )
     return 0
 
 
