@@ -121,11 +121,12 @@ def test_zero_weight_equals_small_weight_limit(problem, data):
     J, w = problem
     n = J.shape[1]
     zeros = data.draw(st.lists(st.integers(0, n - 1), min_size=1, max_size=n - 1, unique=True))
-    # the small-weight solution differs from the limit by O(eps / (w s_min(J_z)^2))
+    # the small-weight solution differs from the limit by O(eps / (w s_min(J_z)^2)) and by
+    # rounding of order cond(J W^-1 J^T) * 1e-16: eps = 1e-7 keeps both below 1e-5
     assume(np.linalg.svd(J[:, zeros], compute_uv=False).min() > 0.2)
     w = np.maximum(w, 0.5)
     w[zeros] = 0.0
-    w_small = np.where(w == 0.0, 1e-9, w)
+    w_small = np.where(w == 0.0, 1e-7, w)
     Jp0, N0 = weighted_pseudoinverse(J, w)
     Jp1, N1 = weighted_pseudoinverse(J, w_small)
     np.testing.assert_allclose(Jp0, Jp1, rtol=1e-5, atol=1e-5)
