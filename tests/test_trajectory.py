@@ -26,7 +26,7 @@ def test_csv_round_trip_is_exact(tmp_path):
 
 def test_columns_follow_the_contract():
     traj = pf.simulate(pf.load_config(PAPER_3LINK, {"simulation.duration": 0.02}))
-    assert traj.columns() == [
+    assert traj.columns()[:15] == [
         "t",
         "q.hip",
         "q.shoulder",
@@ -43,7 +43,8 @@ def test_columns_follow_the_contract():
         "xd.x",
         "xd.z",
     ]
-    assert traj.table().shape == (3, 15)
+    assert traj.table().shape == (3, len(traj.columns()))
+    assert traj.columns()[15:] == list(traj.extra)  # further columns come after the contract
 
 
 def test_joints_with_several_coordinates_are_numbered(continuous_robot, free_flyer_arm):
