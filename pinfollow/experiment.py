@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from .config import apply_overrides
 from .errors import ConfigError, PinfollowError
 from .human import Participant, draw_participants
 from .sweep import read_config_source, run_points
@@ -153,13 +154,15 @@ def run_experiment(
         )
     start = time.perf_counter()
     cfg, base = read_config_source(config, base_dir)
+    # overrides first: they may change the median participant the others are drawn around
+    cfg = apply_overrides(cfg, overrides)
     people = draw_participants(participants, seed, _participant_base(cfg), spread)
     points = [
         {**CONDITIONS[c], "leader.participant": p.to_mapping()} for c in conditions for p in people
     ]
     result = run_points(
         cfg,
-        [{**(overrides or {}), **pt} for pt in points],
+        points,
         executor=executor,
         jobs=jobs,
         out=out,

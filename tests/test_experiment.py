@@ -117,3 +117,19 @@ def test_cli_experiment(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "median % of HC" in printed and "PC-N" in printed
     assert main([*args[:-1], "--participants", "0"]) == 2
+
+
+def test_overrides_of_the_participant_reach_every_run(tmp_path):
+    """--set leader.participant.* changes the median participant the others are drawn around."""
+    from pinfollow.experiment import run_experiment
+
+    cfg = ROOT / "configs" / "experiment_3link.yaml"
+    short = {"simulation.duration": 2.0}
+    common = dict(participants=2, seed=0, conditions=("HC", "PC"), progress=False)
+    a = run_experiment(cfg, overrides=short, **common)
+    b = run_experiment(cfg, overrides={**short, "leader.participant.posture_gains.hip": 0.2}, **common)
+    assert a.participants[0].posture_gains["hip"] != b.participants[0].posture_gains["hip"]
+    assert b.participants[0].posture_gains["hip"] < 0.2 * 3  # drawn around 0.2, not 2.0
+    hip_a = [r["mean_abs_q.hip"] for r in a.rows]
+    hip_b = [r["mean_abs_q.hip"] for r in b.rows]
+    assert hip_a != hip_b
