@@ -405,6 +405,8 @@ def run_points(
     ref_key = None if reference is None else dict(reference)
     own_pool = None
     if executor is None and jobs > 1:
+        if points:
+            _warm_up(cfg, base, points[0], file)
         own_pool = executor = cf.ProcessPoolExecutor(max_workers=jobs)
     try:
         for i, point in enumerate(points):
@@ -449,6 +451,26 @@ def run_points(
         )
         write_results(out_dir / "results.csv", result.rows, keys)
     return result
+
+
+def _warm_up(
+    cfg: Mapping[str, Any], base: Path | None, point: Mapping[str, Any], file: str | None
+) -> None:
+    """Run one step of a point in this process, before the pool forks its workers.
+
+    Workers forked from this process then start with the compiled kernels loaded (each
+    would otherwise load them itself, ~0.3 s).
+    """
+    from .config import apply_overrides, build_scenario
+    from .loop import simulate
+
+    try:
+        one = apply_overrides(cfg, {**point}, file=file)
+        scenario = build_scenario(one, base_dir=base, source=file)
+        scenario.duration = scenario.dt
+        simulate(scenario)
+    except Exception:  # noqa: S110 - only a warm-up; the run itself reports its errors
+        pass
 
 
 def _call(fn: Callable[[RunSpec], dict], spec: RunSpec) -> dict | BaseException:
