@@ -54,11 +54,16 @@ class LoopbackBridge(zmqserver.ZMQWebSocketBridge):
         self.web_url = f"http://{HOST}:{self.fileserver_port}/static/"
 
     def make_app(self) -> LoopbackApplication:  # noqa: D102
-        return LoopbackApplication([
-            (r"/static/(.*)", zmqserver.StaticFileHandlerNoCache,
-             {"path": zmqserver.VIEWER_ROOT, "default_filename": zmqserver.VIEWER_HTML}),
-            (r"/", zmqserver.WebSocketHandler, {"bridge": self}),
-        ])
+        return LoopbackApplication(
+            [
+                (
+                    r"/static/(.*)",
+                    zmqserver.StaticFileHandlerNoCache,
+                    {"path": zmqserver.VIEWER_ROOT, "default_filename": zmqserver.VIEWER_HTML},
+                ),
+                (r"/", zmqserver.WebSocketHandler, {"bridge": self}),
+            ]
+        )
 
 
 def _write_ready(path: Path, info: dict[str, Any]) -> None:
@@ -88,8 +93,9 @@ def main(argv: list[str] | None = None) -> int:
             loop.stop()
 
     tornado.ioloop.PeriodicCallback(check_parent, PARENT_POLL_MS).start()
-    _write_ready(args.ready, {"zmq_url": bridge.zmq_url, "web_url": bridge.web_url,
-                              "pid": os.getpid()})
+    _write_ready(
+        args.ready, {"zmq_url": bridge.zmq_url, "web_url": bridge.web_url, "pid": os.getpid()}
+    )
     print(f"zmq_url={bridge.zmq_url}\nweb_url={bridge.web_url}", flush=True)
     try:
         loop.start()

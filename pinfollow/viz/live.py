@@ -191,12 +191,18 @@ def live_viewer(
         scene.set_camera(view_points(model, np.atleast_2d(q0), scene.spec.targets))
         announce(server.web_url, open_browser)
         viewer = LiveViewer(
-            scene, n_targets=len(scenario.targets), target_duration=scenario.target_duration,
-            speed=speed, fps=fps,
+            scene,
+            n_targets=len(scenario.targets),
+            target_duration=scenario.target_duration,
+            speed=speed,
+            fps=fps,
         )
         with viewer:
             yield viewer
         if hold:
-            print(f"run finished after {viewer.steps} steps ({viewer.frames} frames shown)",
-                  file=sys.stderr, flush=True)
+            print(
+                f"run finished after {viewer.steps} steps ({viewer.frames} frames shown)",
+                file=sys.stderr,
+                flush=True,
+            )
             wait_until_interrupted(server)

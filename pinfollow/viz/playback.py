@@ -33,7 +33,9 @@ def visual_model_of(robot: Any) -> pin.GeometryModel:
         return robot.visual_model
     try:
         return pin.buildGeomFromUrdf(
-            robot.model, str(robot.urdf_path), pin.GeometryType.VISUAL,
+            robot.model,
+            str(robot.urdf_path),
+            pin.GeometryType.VISUAL,
             package_dirs=[str(d) for d in robot.package_dirs],
         )
     except (ValueError, RuntimeError) as exc:
@@ -46,10 +48,14 @@ def scenario_scene(vis: Any, scenario: Any, q0: np.ndarray | None = None) -> Rob
     visual = visual_model_of(scenario.robot)
     q0 = scenario.q0 if q0 is None else q0
     spec = describe_scene(
-        model, visual,
-        leader=scenario.partition.leader_names, follower=scenario.partition.follower_names,
-        frame=scenario.task.frame, targets=scenario.targets,
-        axis_index=scenario.task.axis_index, q0=q0,
+        model,
+        visual,
+        leader=scenario.partition.leader_names,
+        follower=scenario.partition.follower_names,
+        frame=scenario.task.frame,
+        targets=scenario.targets,
+        axis_index=scenario.task.axis_index,
+        q0=q0,
     )
     scene = RobotScene(vis, model, visual, spec)
     scene.show(q0, target=0)
@@ -126,7 +132,10 @@ def record_playback(
 
 
 def export_html(
-    run_dir: str | os.PathLike[str], html: str | os.PathLike[str], *, speed: float = 1.0,
+    run_dir: str | os.PathLike[str],
+    html: str | os.PathLike[str],
+    *,
+    speed: float = 1.0,
     fps: float = DEFAULT_FPS,
     play: bool = True,
 ) -> Path:
@@ -150,8 +159,9 @@ def export_html(
     path = Path(html)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(recorder.get_scene(title=f"pinfollow: {Path(run_dir).resolve().name}"),
-                   encoding="utf-8")
+    tmp.write_text(
+        recorder.get_scene(title=f"pinfollow: {Path(run_dir).resolve().name}"), encoding="utf-8"
+    )
     os.replace(tmp, path)
     return path
 

@@ -110,9 +110,20 @@ class ViewerServer:
         env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
         with self.log_path.open("wb") as log:
             self._proc = subprocess.Popen(
-                [sys.executable, "-u", "-m", "pinfollow.viz._serve",
-                 "--ready", str(ready), "--parent", str(os.getpid())],
-                stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, env=env,
+                [
+                    sys.executable,
+                    "-u",
+                    "-m",
+                    "pinfollow.viz._serve",
+                    "--ready",
+                    str(ready),
+                    "--parent",
+                    str(os.getpid()),
+                ],
+                stdin=subprocess.DEVNULL,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                env=env,
                 close_fds=True,
             )
         _RUNNING.add(self)

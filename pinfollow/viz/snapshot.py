@@ -21,8 +21,14 @@ CHROMIUM_CANDIDATES = ("/usr/bin/chromium", "chromium", "chromium-browser", "goo
 #: Flags of a headless, offline, throw-away Chromium. Software GL (swiftshader) is left
 #: out on purpose: with it the WebGL canvas comes out blank.
 CHROMIUM_FLAGS = (
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
     "--hide-scrollbars",
 )
 
@@ -66,9 +72,13 @@ def screenshot(
     png.unlink(missing_ok=True)
     with tempfile.TemporaryDirectory(prefix="pinfollow-chromium-") as profile:
         cmd = [
-            exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}",
-            f"--window-size={size[0]},{size[1]}", f"--virtual-time-budget={virtual_time_ms}",
-            f"--screenshot={png}", Path(page).resolve().as_uri(),
+            exe,
+            *CHROMIUM_FLAGS,
+            f"--user-data-dir={profile}",
+            f"--window-size={size[0]},{size[1]}",
+            f"--virtual-time-budget={virtual_time_ms}",
+            f"--screenshot={png}",
+            Path(page).resolve().as_uri(),
         ]
         try:
             proc = subprocess.run(
