@@ -23,9 +23,35 @@ ERROR_CASES = [
         "partition.leader",
         "'shoulder'",
     ),
-    ("joint-in-both", "partition.follower", ["shoulder"], "partition", "both"),
-    ("empty-follower", "partition.follower", [], "partition", "no joints"),
-    ("empty-leader", "partition.leader", [], "partition", "no joints"),
+    (
+        "joint-in-both",
+        "partition.follower",
+        ["shoulder"],
+        "partition.follower",
+        "'shoulder' is in both lists: it is also a leader joint",
+    ),
+    (
+        "empty-follower",
+        "partition.follower",
+        [],
+        "partition.follower",
+        "the follower has no joints",
+    ),
+    ("empty-leader", "partition.leader", [], "partition.leader", "the leader has no joints"),
+    (
+        "leader-listed-twice",
+        "partition.leader",
+        ["hip", "hip", "shoulder"],
+        "partition.leader",
+        "hip listed twice for the leader",
+    ),
+    (
+        "follower-listed-twice",
+        "partition.follower",
+        ["elbow", "elbow"],
+        "partition.follower",
+        "elbow listed twice for the follower",
+    ),
     ("unknown-frame", "task.frame", "hnd", "task.frame", "'hand'"),
     ("bad-axis", "task.axes", ["x", "w"], "task.axes", "axes"),
     ("repeated-axis", "task.axes", ["x", "x"], "task.axes", "axes"),
@@ -360,3 +386,14 @@ def test_random_yaml_text_raises_only_config_errors(tmp_path_factory, text):
         return
     with pytest.raises(pf.PinfollowError):  # a random text is never a whole config
         pf.load_config(path)
+
+
+def test_joints_in_both_lists_are_named_at_the_follower():
+    cfg = read_config(PAPER_3LINK)
+    cfg = set_key(cfg, "partition.leader", ["hip", "shoulder", "elbow"])
+    cfg = set_key(cfg, "partition.follower", ["elbow", "shoulder"])
+    with pytest.raises(pf.ConfigError) as info:
+        pf.build_scenario(cfg)
+    assert info.value.key == "partition.follower"
+    assert "joints 'elbow', 'shoulder' are in both lists" in str(info.value)
+    assert "also leader joints" in str(info.value)

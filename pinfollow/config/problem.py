@@ -110,13 +110,36 @@ def build_problem(r: Reader, model: Any) -> Problem:
 
 
 def build_partition(r: Reader, model: Any) -> JointPartition:
-    """``partition:`` → the leader/follower split.
+    """``partition:`` → the leader/follower split, each error at the side it concerns.
 
     Raises:
-        ConfigError: An unknown joint (at its side), an invalid split (at ``partition``).
+        ConfigError: At ``partition.leader`` or ``partition.follower``: an empty or
+            repeated list, an unknown joint, or a joint on both sides (reported at
+            ``partition.follower``).
     """
     leader = r.names("partition.leader", r.get("partition", "leader"))
     follower = r.names("partition.follower", r.get("partition", "follower"))
+    for side, names in (("leader", leader), ("follower", follower)):
+        if not names:
+            raise r.error(
+                f"partition.{side}", f"the {side} has no joints; give at least one joint name"
+            )
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise r.error(
+                f"partition.{side}", f"joint(s) {', '.join(dup)} listed twice for the {side}"
+            )
+    both = [n for n in follower if n in leader]
+    if both:
+        named = ", ".join(repr(n) for n in both)
+        raise r.error(
+            "partition.follower",
+            f"joint {named} is in both lists: it is also a leader joint; "
+            "each joint belongs to one agent"
+            if len(both) == 1
+            else f"joints {named} are in both lists: they are also leader joints; "
+            "each joint belongs to one agent",
+        )
     try:
         partition = JointPartition(model, leader, follower)
     except UnknownJointError as exc:
