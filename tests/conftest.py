@@ -3,14 +3,22 @@
 from __future__ import annotations
 
 import copy
+import os
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 import yaml
+from hypothesis import settings
 
 import pinfollow as pf
+
+# CI draws the same examples at every run (a red CI then means a real change); locally
+# hypothesis explores new examples each time.
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 REPO = Path(__file__).resolve().parent.parent
 CONFIGS = REPO / "configs"
