@@ -127,7 +127,9 @@ def test_overrides_of_the_participant_reach_every_run(tmp_path):
     short = {"simulation.duration": 2.0}
     common = dict(participants=2, seed=0, conditions=("HC", "PC"), progress=False)
     a = run_experiment(cfg, overrides=short, **common)
-    b = run_experiment(cfg, overrides={**short, "leader.participant.posture_gains.hip": 0.2}, **common)
+    b = run_experiment(
+        cfg, overrides={**short, "leader.participant.posture_gains.hip": 0.2}, **common
+    )
     assert a.participants[0].posture_gains["hip"] != b.participants[0].posture_gains["hip"]
     assert b.participants[0].posture_gains["hip"] < 0.2 * 3  # drawn around 0.2, not 2.0
     hip_a = [r["mean_abs_q.hip"] for r in a.rows]
