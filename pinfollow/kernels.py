@@ -317,3 +317,176 @@ def reach_step(J6: np.ndarray, position: np.ndarray, q: np.ndarray, x_d: np.ndar
     for i in range(m):
         v[i] = -gain * (position[ibuf[I_HEADER + i]] - x_d[i])
     return task_step(J6, q, v, fbuf, ibuf, out)
+
+
+# -- the guard's tick (pinfollow.guard) -----------------------------------------------------
+
+# Layout of the guard's packed arguments. Floats: header, then W⁻¹ (n), v̄ of the active
+# joints (n), the range-check bounds q_min − tol and q_max + tol (n_f each), the limits
+# moved in by the margin (n_f each), v̄ of the follower (n_f), the bounds lo and hi written
+# per tick (n_f each), and a copy of v_F (m) to undo a tick the caller redoes.
+G_LIMIT_DT, G_NOMINAL_DT, G_ALPHA, G_SPEED, G_FACTOR, G_SINGULAR = range(6)
+G_HEADER = 6
+GI_M, GI_N, GI_NL, GI_NF, GI_SPEED_MODE, GI_LIMITED = range(6)
+GI_HEADER = 6  # then rows (m), cols (n), q index of each follower coordinate (n_f)
+
+#: How the guard bounds ‖ẋ‖: a given speed, no bound, or factor · Σᵢ ‖Jᵢ‖ v̄ᵢ + 1e-3.
+SPEED_GIVEN, SPEED_NONE, SPEED_DERIVED = 0, 1, 2
+
+#: Results of the guard kernels (low 3 bits) and flags (near-singular leader, task).
+GUARD_OK = 0
+GUARD_SLOW = 1  # a fault or an unusual input: nothing was changed, the plain path decides
+GUARD_INNER = 2  # the compiled follower tick declined: the follower's own step redoes it
+GUARD_BAD_COMMAND = 3  # the command is not finite
+GUARD_OVER = 4  # the command leaves [lo, hi]: saturation
+GUARD_STATUS = 7
+GUARD_NEAR_LEADER = 8
+GUARD_NEAR_TASK = 16
+
+
+@njit(cache=True)
+def guard_measure(J6: np.ndarray, q: np.ndarray, xdot: np.ndarray, dt: float, gf: np.ndarray,
+                  gi: np.ndarray, rec: np.ndarray) -> int:  # fmt: skip
+    """The guard's checks and records of one tick with an observed ``ẋ`` (packed arguments).
+
+    Checks that ``q``, ``ẋ`` and ``dt`` are finite, ``0 < dt ≤ k·dt₀``, the follower's
+    joints are within range and ‖ẋ‖ is below its bound; writes ``rec`` (σ_L, σ, NaN,
+    then zeros) and the velocity bounds ``lo``, ``hi`` over ``h = max(dt₀, dt)`` into
+    ``gf``. Reads nothing else and changes nothing else.
+
+    Returns:
+        ``GUARD_OK`` (with the near-singular flags), or ``GUARD_SLOW`` when anything is off.
+    """
+    m, n, n_l, n_f = gi[GI_M], gi[GI_N], gi[GI_NL], gi[GI_NF]
+    rows = gi[GI_HEADER : GI_HEADER + m]
+    cols = gi[GI_HEADER + m : GI_HEADER + m + n]
+    take = gi[GI_HEADER + m + n : GI_HEADER + m + n + n_f]
+    inv_w = gf[G_HEADER : G_HEADER + n]
+    speeds = gf[G_HEADER + n : G_HEADER + 2 * n]
+    f0 = G_HEADER + 2 * n
+    lo_tol, hi_tol = gf[f0 : f0 + n_f], gf[f0 + n_f : f0 + 2 * n_f]
+    lower_in, upper_in = gf[f0 + 2 * n_f : f0 + 3 * n_f], gf[f0 + 3 * n_f : f0 + 4 * n_f]
+    vel = gf[f0 + 4 * n_f : f0 + 5 * n_f]
+    lo, hi = gf[f0 + 5 * n_f : f0 + 6 * n_f], gf[f0 + 6 * n_f : f0 + 7 * n_f]
+    if not (dt > 0.0 and math.isfinite(dt)) or dt > gf[G_LIMIT_DT]:
+        return GUARD_SLOW
+    for i in range(q.size):
+        if not math.isfinite(q[i]):
+            return GUARD_SLOW
+    for i in range(xdot.size):
+        if not math.isfinite(xdot[i]):
+            return GUARD_SLOW
+    limited = gi[GI_LIMITED] != 0
+    if limited:
+        for k in range(n_f):
+            qk = q[take[k]]
+            if qk < lo_tol[k] or qk > hi_tol[k]:
+                return GUARD_SLOW
+    J = np.empty((m, n))
+    for i in range(m):
+        for j in range(n):
+            J[i, j] = J6[rows[i], cols[j]]
+    # J_L W_L⁻¹ J_Lᵀ and J W⁻¹ Jᵀ, accumulated as (J_ij w_j) J_kj like the plain code
+    A_L = np.zeros((m, m))
+    A = np.zeros((m, m))
+    for i in range(m):
+        for k in range(i, m):
+            acc = 0.0
+            for j in range(n_l):
+                acc += J[i, j] * inv_w[j] * J[k, j]
+            A_L[i, k] = acc
+            A_L[k, i] = acc
+            acc = 0.0
+            for j in range(n):
+                acc += J[i, j] * inv_w[j] * J[k, j]
+            A[i, k] = acc
+            A[k, i] = acc
+    sigma_L = smallest_eigenvalue_sym(A_L, m)
+    sigma = smallest_eigenvalue_sym(A, m)
+    mode = gi[GI_SPEED_MODE]
+    if mode != SPEED_NONE:
+        bound = gf[G_SPEED]
+        if mode == SPEED_DERIVED:
+            reach = 0.0
+            for j in range(n):
+                col = 0.0
+                for i in range(m):
+                    col += J[i, j] * J[i, j]
+                reach += math.sqrt(col) * speeds[j]
+            bound = gf[G_FACTOR] * reach + 1e-3
+        s2 = 0.0
+        for i in range(xdot.size):
+            s2 += xdot[i] * xdot[i]
+        if math.sqrt(s2) > bound:
+            return GUARD_SLOW
+    rec[0] = sigma_L
+    rec[1] = sigma
+    rec[2] = np.nan
+    for i in range(3, rec.size):
+        rec[i] = 0.0
+    if limited:
+        h = max(gf[G_NOMINAL_DT], dt)
+        for k in range(n_f):
+            qk = q[take[k]]
+            lo[k] = min(max((lower_in[k] - qk) / h, -vel[k]), 0.0)
+            hi[k] = min(max((upper_in[k] - qk) / h, 0.0), vel[k])
+    eps = gf[G_SINGULAR]
+    flags = GUARD_OK
+    if sigma_L < eps:
+        flags |= GUARD_NEAR_LEADER
+    if sigma < eps:
+        flags |= GUARD_NEAR_TASK
+    return flags
+
+
+@njit(cache=True)
+def guard_command(u: np.ndarray, gf: np.ndarray, gi: np.ndarray) -> int:
+    """``GUARD_OK`` when the command ``u`` (n_f,) is finite and within ``[lo, hi]``.
+
+    Returns:
+        ``GUARD_OK``, ``GUARD_BAD_COMMAND`` (not finite) or ``GUARD_OVER`` (outside the
+        bounds :func:`guard_measure` wrote).
+    """
+    n, n_f = gi[GI_N], gi[GI_NF]
+    for k in range(u.size):
+        if not math.isfinite(u[k]):
+            return GUARD_BAD_COMMAND
+    if gi[GI_LIMITED] != 0:
+        f0 = G_HEADER + 2 * n + 5 * n_f
+        for k in range(n_f):
+            if u[k] < gf[f0 + k] or u[k] > gf[f0 + n_f + k]:
+                return GUARD_OVER
+    return GUARD_OK
+
+
+@njit(cache=True)
+def guarded_intent_step(J6: np.ndarray, q: np.ndarray, xdot: np.ndarray, dt: float,
+                        gf: np.ndarray, gi: np.ndarray, rec: np.ndarray, v_F: np.ndarray,
+                        fbuf: np.ndarray, ibuf: np.ndarray, out: np.ndarray) -> int:  # fmt: skip
+    """The guarded intent-filter tick in one compiled call.
+
+    :func:`guard_measure`, then :func:`intent_filter_step` with ``α·dt`` capped at 1, then
+    :func:`guard_command`. ``J6`` serves both (the same model and ``q`` give the follower the same Jacobian).
+
+    Returns:
+        ``GUARD_SLOW`` (nothing changed), ``GUARD_INNER`` (the follower's kernel declined;
+        ``v_F`` is restored), else :func:`guard_command`'s result, with the flags of
+        :func:`guard_measure`; ``rec[2]`` then holds λ².
+    """
+    flags = guard_measure(J6, q, xdot, dt, gf, gi, rec)
+    if flags & GUARD_STATUS:
+        return flags
+    dt_in = dt
+    alpha = gf[G_ALPHA]
+    if alpha > 0.0 and dt_in * alpha > 1.0:
+        dt_in = 1.0 / alpha
+    m, n, n_f = gi[GI_M], gi[GI_N], gi[GI_NF]
+    saved = gf[G_HEADER + 2 * n + 7 * n_f : G_HEADER + 2 * n + 7 * n_f + m]
+    for i in range(m):
+        saved[i] = v_F[i]
+    if intent_filter_step(J6, q, xdot, True, dt_in, v_F, fbuf, ibuf, out) != OK:
+        for i in range(m):
+            v_F[i] = saved[i]
+        return flags | GUARD_INNER
+    rec[2] = fbuf[F_LAMBDA2]
+    return flags | guard_command(out, gf, gi)

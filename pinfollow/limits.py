@@ -112,6 +112,16 @@ class JointLimits:
             return []
         return [self.names[i] for i in np.flatnonzero(out)]
 
+    def bound_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What :meth:`velocity_bounds` computes from, for a compiled copy of it.
+
+        Returns:
+            The configuration index read per coordinate (0 for one without a position
+            limit), and the lower and upper limits moved in by the margin (``∓inf``
+            without a limit).
+        """
+        return self._cache
+
     @property
     def _q_take(self) -> np.ndarray:
         return self._cache[0]
