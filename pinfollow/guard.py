@@ -38,6 +38,13 @@ every tick it
    below), ``sat.<joint>`` (1 when that coordinate was held at a limit) and
    ``sat.deficit`` = ‖J_F (q̇_F − q̇_F,unlimited)‖ [m/s], the task velocity the limits
    took away.
+
+The common tick (no fault, no saturation, ``q``/``ẋ`` float64 arrays of the right size,
+``dt`` a float) runs in compiled kernels (:func:`pinfollow.kernels.guard_measure`, and
+for an :class:`~pinfollow.followers.IntentFilterFollower` with a compiled tick the whole
+guarded tick in :func:`pinfollow.kernels.guarded_intent_step`); anything else, and every
+tick without numba, takes the plain code, :meth:`GuardedFollower.step_reference`, which is
+the reference ``tests/test_guard_fast.py`` checks the compiled path against.
 """
 
 from __future__ import annotations
@@ -46,9 +53,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
+from . import kernels
 from .errors import MeasurementError, PinfollowError
-from .followers import Follower
+from .followers import Follower, IntentFilterFollower
 from .inverse import smallest_eigenvalue
 from .kinematics import TaskKinematics
 from .limits import JointLimits
@@ -68,6 +77,8 @@ FAULT_NAMES = {
     FAULT_COMMAND: "command",
 }
 SATURATION_STRATEGIES = ("redistribute", "scale", "clamp")
+
+_F64 = np.dtype(np.float64)
 
 
 @dataclass(frozen=True)
@@ -143,6 +154,24 @@ class GuardSettings:
             )
 
 
+@dataclass(frozen=True)
+class GuardPlan:
+    """Packed arrays of the guard's compiled tick (layout in :mod:`pinfollow.kernels`).
+
+    Attributes:
+        gf: Floats: header (k·dt₀, dt₀, α, speed bound, speed factor, ε), W⁻¹, v̄ of the
+            active joints, range and position bounds, v̄ of the follower, scratch.
+        gi: Ints: header (m, n, l, n − l, speed mode, limited), rows, cols, q indices.
+        settings: The settings the arrays were packed from.
+        limits: The limits they were packed from.
+    """
+
+    gf: np.ndarray
+    gi: np.ndarray
+    settings: GuardSettings
+    limits: JointLimits | None
+
+
 def _inverse_weights(weights: np.ndarray) -> np.ndarray:
     """W⁻¹ for the conditioning figures: 1/w, 0 for w = inf, and 1 for w = 0 (rank only)."""
     w = np.asarray(weights, dtype=float)
@@ -167,6 +196,9 @@ class GuardedFollower(Follower):
         observed: Limits of the active joints (leader then follower), for the derived
             bound on ‖ẋ‖, or ``None`` for no derived bound. (The range check of ``q``
             uses ``limits``: the follower's own joints; the leader is only observed.)
+        fast: Use the compiled tick (:mod:`pinfollow.kernels`): ``None`` when numba is
+            installed and the task has at most 3 dimensions, ``False`` never (every tick
+            takes :meth:`step_reference`), ``True`` or raise.
 
     Attributes:
         inner: The wrapped follower.
@@ -181,6 +213,8 @@ class GuardedFollower(Follower):
         settings: GuardSettings,
         limits: JointLimits | None = None,
         observed: JointLimits | None = None,
+        *,
+        fast: bool | None = None,
     ):
         if isinstance(follower, GuardedFollower):
             raise PinfollowError("this follower is already guarded")
@@ -221,8 +255,56 @@ class GuardedFollower(Follower):
         )
         self.last_record = np.full(len(self.diagnostic_names), np.nan)
         self._zero = np.zeros(self._n_f)
+        self._model, self._data = follower.model, self._kin.data
+        self._frame_id = follower.task.frame_id
+        self._q_shape, self._x_shape, self._u_shape = (self._nq,), (self._m,), (self._n_f,)
+        # the wrapped follower's compiled tick can run inside the guard's kernel
+        self._fusable = type(follower) is IntentFilterFollower
+        self._plan = self._compiled_plan(fast)
         self.reset()
         self._sealed = True
+
+    def _compiled_plan(self, fast: bool | None) -> GuardPlan | None:
+        """The compiled tick's arrays, or ``None`` (every tick takes the plain path)."""
+        if fast is False:
+            return None
+        if not kernels.AVAILABLE or self._m > 3:
+            if fast:
+                raise PinfollowError("the guard's compiled path needs numba and m <= 3")
+            return None
+        s, lim, n_f = self.settings, self.limits, self._n_f
+        if lim is not None:
+            take, lower_in, upper_in = lim.bound_arrays()
+            # the same expressions as JointLimits.violations, so that the checks agree
+            lo_tol, hi_tol = lim.lower - s.range_tolerance, lim.upper + s.range_tolerance
+            vel = lim.velocity
+        else:
+            take = np.zeros(n_f, dtype=np.intp)
+            lower_in = lo_tol = np.full(n_f, -np.inf)
+            upper_in = hi_tol = vel = np.full(n_f, np.inf)
+        n = self._inv_w.size
+        speeds = np.zeros(n)
+        if s.max_task_speed is not None:
+            mode, speed = kernels.SPEED_GIVEN, s.max_task_speed
+        elif self._speeds is None:
+            mode, speed = kernels.SPEED_NONE, math.inf
+        else:
+            mode, speed, speeds = kernels.SPEED_DERIVED, math.inf, self._speeds
+        alpha = 0.0 if self._alpha is None else float(self._alpha)
+        header = [
+            s.max_dt_factor * s.nominal_dt, s.nominal_dt, alpha, speed,
+            s.task_speed_factor, s.singular_threshold,
+        ]  # fmt: skip
+        scratch = np.zeros(2 * n_f + self._m)  # lo, hi, saved v_F
+        gf = np.concatenate(
+            [header, self._inv_w, speeds, lo_tol, hi_tol, lower_in, upper_in, vel, scratch]
+        ).astype(float)
+        part = self.inner.partition
+        ints = [self._m, n, self._n_l, n_f, mode, int(lim is not None)]
+        gi = np.concatenate([ints, self.inner.task.axis_index, part.active_idx, take]).astype(
+            np.int64
+        )
+        return GuardPlan(gf, gi, s, lim)
 
     def _follower_names(self) -> list[str]:
         model, out = self.inner.model, []
@@ -287,6 +369,91 @@ class GuardedFollower(Follower):
             self._vector(xdot, "xdot", self._m)
 
     def step(self, q, xdot, dt, qdot=None):  # noqa: D102 (see Follower and the module docstring)
+        plan = self._plan
+        if (
+            plan is not None
+            and self._latched is None
+            and type(q) is np.ndarray
+            and q.dtype is _F64
+            and q.shape == self._q_shape
+            and type(xdot) is np.ndarray
+            and xdot.dtype is _F64
+            and xdot.shape == self._x_shape
+            and isinstance(dt, float)
+            and plan.settings is self.settings
+            and plan.limits is self.limits
+        ):
+            u = self._step_compiled(plan, q, xdot, dt, qdot)
+            if u is not None:
+                return u
+        return self.step_reference(q, xdot, dt, qdot)
+
+    def _step_compiled(
+        self, plan: GuardPlan, q: np.ndarray, xdot: np.ndarray, dt: float, qdot
+    ) -> np.ndarray | None:
+        """The tick in compiled kernels, or ``None`` (nothing changed) where they decline.
+
+        They decline a faulty tick; a saturated tick or a non-finite command continues in
+        :meth:`_finish`, as in :meth:`step_reference`.
+        """
+        J6 = pin.computeFrameJacobian(
+            self._model, self._data, q, self._frame_id, pin.LOCAL_WORLD_ALIGNED
+        )
+        rec = self.last_record
+        inner = plan_inner = None
+        if self._fusable:
+            inner = self.inner
+            plan_inner = inner._fast
+        if plan_inner is not None and plan_inner.hat_mode != kernels.HAT_GIVEN:
+            code = kernels.guarded_intent_step(
+                J6, q, xdot, dt, plan.gf, plan.gi, rec, inner.v_F,
+                plan_inner.fbuf, plan_inner.ibuf, plan_inner.out,
+            )  # fmt: skip
+            if code == kernels.GUARD_OK:
+                state = self.__dict__  # past the delegating __setattr__, which costs here
+                state["_ticks"] += 1
+                state["_consecutive"] = 0
+                return plan_inner.out.copy()
+            status = code & kernels.GUARD_STATUS
+            if status == kernels.GUARD_SLOW:
+                return None
+            self._good_tick(code)
+            if status == kernels.GUARD_OK:
+                return plan_inner.out.copy()
+            if status == kernels.GUARD_INNER:  # v_F restored: the follower's own step
+                u = self._inner_step(q, xdot, dt, qdot, rec)
+            else:
+                u = plan_inner.out.copy()
+            return self._finish(q, None, u, dt, 0, rec)
+        code = kernels.guard_measure(J6, q, xdot, dt, plan.gf, plan.gi, rec)
+        if code & kernels.GUARD_STATUS:
+            return None
+        self._good_tick(code)
+        u = self._inner_step(q, xdot, dt, qdot, rec)
+        if (
+            type(u) is np.ndarray
+            and u.dtype is _F64
+            and u.shape == self._u_shape
+            and kernels.guard_command(u, plan.gf, plan.gi) == kernels.GUARD_OK
+        ):
+            return u
+        return self._finish(q, None, u, dt, 0, rec)
+
+    def _good_tick(self, code: int) -> None:
+        """Count a tick without a fault and its near-singular flags (``code``'s bits)."""
+        if code & kernels.GUARD_NEAR_LEADER:
+            self.counts["near_singular_leader"] += 1
+        if code & kernels.GUARD_NEAR_TASK:
+            self.counts["near_singular_task"] += 1
+        state = self.__dict__  # past the delegating __setattr__
+        state["_ticks"] += 1
+        state["_consecutive"] = 0
+
+    def step_reference(self, q, xdot, dt, qdot=None) -> np.ndarray:
+        """:meth:`step` in plain Python and NumPy: the reference of the compiled path.
+
+        Handles every tick: faults, saturation, inputs of any type.
+        """
         if self._latched is not None:
             raise MeasurementError(self._latched)
         q = self._vector(q, "q", self._nq)
@@ -352,20 +519,41 @@ class GuardedFollower(Follower):
 
         if not (q_ok and dt_ok) or J is None:
             return self._zero.copy()
+        u = self._inner_step(q, xdot if xdot_ok else None, dt, qdot, rec)
+        return self._finish(q, J, u, dt, faults, rec)
+
+    # -- parts --------------------------------------------------------------------------
+
+    def _inner_step(
+        self, q: np.ndarray, xdot: np.ndarray | None, dt: float, qdot, rec: np.ndarray
+    ) -> np.ndarray:
+        """The wrapped follower's command, with ``α·dt`` capped at 1; records λ²."""
         dt_in = float(dt)
         if self._alpha is not None and dt_in * self._alpha > 1.0:
             dt_in = 1.0 / self._alpha
-        u = self.inner.step(q, xdot if xdot_ok else None, dt_in, qdot)
+        u = self.inner.step(q, xdot, dt_in, qdot)
         rec[2] = float(getattr(self.inner, "last_damping", 0.0))
+        return u
+
+    def _finish(
+        self,
+        q: np.ndarray,
+        J: np.ndarray | None,
+        u: np.ndarray,
+        dt: float,
+        faults: int,
+        rec: np.ndarray,
+    ) -> np.ndarray:
+        """Reject a non-finite command, then limit it (``J`` evaluated here if ``None``)."""
         if not np.isfinite(u).all():
             rec[3] = faults | FAULT_COMMAND
             self._fault(FAULT_COMMAND, [f"the follower's command is not finite: {u.tolist()}"])
             return self._zero.copy()
         if self.limits is None:
             return u
+        if J is None:
+            _, J = self._kin.evaluate(q)
         return self._limit(q, J, u, max(self.settings.nominal_dt, float(dt)), rec)
-
-    # -- parts --------------------------------------------------------------------------
 
     def _fault(self, faults: int, why: list[str]) -> None:
         self._consecutive += 1
