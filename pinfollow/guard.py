@@ -255,12 +255,17 @@ class GuardedFollower(Follower):
         )
         self.last_record = np.full(len(self.diagnostic_names), np.nan)
         self._zero = np.zeros(self._n_f)
-        self._model, self._data = follower.model, self._kin.data
-        self._frame_id = follower.task.frame_id
-        self._q_shape, self._x_shape, self._u_shape = (self._nq,), (self._m,), (self._n_f,)
-        # the wrapped follower's compiled tick can run inside the guard's kernel
-        self._fusable = type(follower) is IntentFilterFollower
+        self._u_shape = (self._n_f,)
         self._plan = self._compiled_plan(fast)
+        # what the compiled tick reads; the last entry: the wrapped follower's compiled
+        # tick can run inside the guard's kernel
+        self._tick_args = None
+        if self._plan is not None:
+            self._tick_args = (
+                self._plan, follower.model, self._kin.data, follower.task.frame_id,
+                (self._nq,), (self._m,), self.last_record,
+                type(follower) is IntentFilterFollower,
+            )  # fmt: skip
         self.reset()
         self._sealed = True
 
@@ -295,7 +300,7 @@ class GuardedFollower(Follower):
             s.max_dt_factor * s.nominal_dt, s.nominal_dt, alpha, speed,
             s.task_speed_factor, s.singular_threshold,
         ]  # fmt: skip
-        scratch = np.zeros(2 * n_f + self._m)  # lo, hi, saved v_F
+        scratch = np.zeros(2 * n_f + self._m + 2 * self._m**2)  # lo, hi, v_F, JW⁻¹Jᵀ (2)
         gf = np.concatenate(
             [header, self._inv_w, speeds, lo_tol, hi_tol, lower_in, upper_in, vel, scratch]
         ).astype(float)
@@ -369,62 +374,78 @@ class GuardedFollower(Follower):
             self._vector(xdot, "xdot", self._m)
 
     def step(self, q, xdot, dt, qdot=None):  # noqa: D102 (see Follower and the module docstring)
-        plan = self._plan
+        args = self._tick_args
         if (
-            plan is not None
+            args is not None
             and self._latched is None
             and type(q) is np.ndarray
-            and q.dtype is _F64
-            and q.shape == self._q_shape
             and type(xdot) is np.ndarray
-            and xdot.dtype is _F64
-            and xdot.shape == self._x_shape
             and isinstance(dt, float)
-            and plan.settings is self.settings
-            and plan.limits is self.limits
         ):
-            u = self._step_compiled(plan, q, xdot, dt, qdot)
+            # the common tick, kept in this one function and reading one tuple: each Python
+            # call and attribute lookup is a sizeable part of a tick here
+            plan, model, data, frame_id, q_shape, x_shape, rec, fusable = args
+            if not (
+                q.dtype is _F64
+                and xdot.dtype is _F64
+                and q.shape == q_shape
+                and xdot.shape == x_shape
+                and plan.settings is self.settings
+                and plan.limits is self.limits
+            ):
+                return self.step_reference(q, xdot, dt, qdot)
+            J6 = pin.computeFrameJacobian(model, data, q, frame_id, pin.LOCAL_WORLD_ALIGNED)
+            inner = self.inner
+            fused = inner._fast if fusable else None
+            if fused is not None and fused.hat_mode != kernels.HAT_GIVEN:
+                code = kernels.guarded_intent_step(
+                    J6, q, xdot, dt, plan.gf, plan.gi, rec, inner.v_F,
+                    fused.fbuf, fused.ibuf, fused.out,
+                )  # fmt: skip
+                if code == kernels.GUARD_OK:
+                    state = self.__dict__  # past the delegating __setattr__
+                    state["_ticks"] += 1
+                    state["_consecutive"] = 0
+                    return fused.out.copy()
+                u = self._after_fused(fused, code, q, xdot, dt, qdot)
+            else:
+                u = self._step_separate(plan, J6, q, xdot, dt, qdot)
             if u is not None:
                 return u
         return self.step_reference(q, xdot, dt, qdot)
 
-    def _step_compiled(
-        self, plan: GuardPlan, q: np.ndarray, xdot: np.ndarray, dt: float, qdot
+    def _after_fused(
+        self, fused: kernels.TickPlan, code: int, q: np.ndarray, xdot: np.ndarray, dt: float, qdot
     ) -> np.ndarray | None:
-        """The tick in compiled kernels, or ``None`` (nothing changed) where they decline.
+        """The rest of a tick :func:`~pinfollow.kernels.guarded_intent_step` did not finish.
 
-        They decline a faulty tick; a saturated tick or a non-finite command continues in
-        :meth:`_finish`, as in :meth:`step_reference`.
+        Returns:
+            ``None`` for a faulty tick (nothing changed: :meth:`step_reference` handles
+            it), else the command, with a saturated or non-finite one handled by
+            :meth:`_finish` as in :meth:`step_reference`.
         """
-        J6 = pin.computeFrameJacobian(
-            self._model, self._data, q, self._frame_id, pin.LOCAL_WORLD_ALIGNED
-        )
         rec = self.last_record
-        inner = plan_inner = None
-        if self._fusable:
-            inner = self.inner
-            plan_inner = inner._fast
-        if plan_inner is not None and plan_inner.hat_mode != kernels.HAT_GIVEN:
-            code = kernels.guarded_intent_step(
-                J6, q, xdot, dt, plan.gf, plan.gi, rec, inner.v_F,
-                plan_inner.fbuf, plan_inner.ibuf, plan_inner.out,
-            )  # fmt: skip
-            if code == kernels.GUARD_OK:
-                state = self.__dict__  # past the delegating __setattr__, which costs here
-                state["_ticks"] += 1
-                state["_consecutive"] = 0
-                return plan_inner.out.copy()
-            status = code & kernels.GUARD_STATUS
-            if status == kernels.GUARD_SLOW:
-                return None
-            self._good_tick(code)
-            if status == kernels.GUARD_OK:
-                return plan_inner.out.copy()
-            if status == kernels.GUARD_INNER:  # v_F restored: the follower's own step
-                u = self._inner_step(q, xdot, dt, qdot, rec)
-            else:
-                u = plan_inner.out.copy()
-            return self._finish(q, None, u, dt, 0, rec)
+        status = code & kernels.GUARD_STATUS
+        if status == kernels.GUARD_SLOW:
+            return None
+        self._good_tick(code)
+        if status == kernels.GUARD_OK:
+            return fused.out.copy()
+        if status == kernels.GUARD_INNER:  # v_F restored: the follower's own step redoes it
+            u = self._inner_step(q, xdot, dt, qdot, rec)
+        else:
+            u = fused.out.copy()
+        return self._finish(q, None, u, dt, 0, rec)
+
+    def _step_separate(
+        self, plan: GuardPlan, J6: np.ndarray, q: np.ndarray, xdot: np.ndarray, dt: float, qdot
+    ) -> np.ndarray | None:
+        """The guard's kernel around the wrapped follower's own step (no fused tick).
+
+        Returns:
+            ``None`` for a faulty tick (nothing changed), else the command.
+        """
+        rec = self.last_record
         code = kernels.guard_measure(J6, q, xdot, dt, plan.gf, plan.gi, rec)
         if code & kernels.GUARD_STATUS:
             return None

@@ -324,7 +324,8 @@ def reach_step(J6: np.ndarray, position: np.ndarray, q: np.ndarray, x_d: np.ndar
 # Layout of the guard's packed arguments. Floats: header, then W⁻¹ (n), v̄ of the active
 # joints (n), the range-check bounds q_min − tol and q_max + tol (n_f each), the limits
 # moved in by the margin (n_f each), v̄ of the follower (n_f), the bounds lo and hi written
-# per tick (n_f each), and a copy of v_F (m) to undo a tick the caller redoes.
+# per tick (n_f each), a copy of v_F (m) to undo a tick the caller redoes, and room for
+# J_L W_L⁻¹ J_Lᵀ and J W⁻¹ Jᵀ (m² each; no allocation per tick).
 G_LIMIT_DT, G_NOMINAL_DT, G_ALPHA, G_SPEED, G_FACTOR, G_SINGULAR = range(6)
 G_HEADER = 6
 GI_M, GI_N, GI_NL, GI_NF, GI_SPEED_MODE, GI_LIMITED = range(6)
@@ -382,23 +383,20 @@ def guard_measure(J6: np.ndarray, q: np.ndarray, xdot: np.ndarray, dt: float, gf
             qk = q[take[k]]
             if qk < lo_tol[k] or qk > hi_tol[k]:
                 return GUARD_SLOW
-    J = np.empty((m, n))
-    for i in range(m):
-        for j in range(n):
-            J[i, j] = J6[rows[i], cols[j]]
-    # J_L W_L⁻¹ J_Lᵀ and J W⁻¹ Jᵀ, accumulated as (J_ij w_j) J_kj like the plain code
-    A_L = np.zeros((m, m))
-    A = np.zeros((m, m))
+    a0 = f0 + 7 * n_f + m
+    A_L = gf[a0 : a0 + m * m].reshape((m, m))
+    A = gf[a0 + m * m : a0 + 2 * m * m].reshape((m, m))
+    # J_L W_L⁻¹ J_Lᵀ and J W⁻¹ Jᵀ (J = J6[rows][:, cols]), accumulated as (J_ij w_j) J_kj
+    # like the plain code
     for i in range(m):
         for k in range(i, m):
             acc = 0.0
             for j in range(n_l):
-                acc += J[i, j] * inv_w[j] * J[k, j]
+                acc += J6[rows[i], cols[j]] * inv_w[j] * J6[rows[k], cols[j]]
             A_L[i, k] = acc
             A_L[k, i] = acc
-            acc = 0.0
-            for j in range(n):
-                acc += J[i, j] * inv_w[j] * J[k, j]
+            for j in range(n_l, n):
+                acc += J6[rows[i], cols[j]] * inv_w[j] * J6[rows[k], cols[j]]
             A[i, k] = acc
             A[k, i] = acc
     sigma_L = smallest_eigenvalue_sym(A_L, m)
@@ -411,7 +409,7 @@ def guard_measure(J6: np.ndarray, q: np.ndarray, xdot: np.ndarray, dt: float, gf
             for j in range(n):
                 col = 0.0
                 for i in range(m):
-                    col += J[i, j] * J[i, j]
+                    col += J6[rows[i], cols[j]] * J6[rows[i], cols[j]]
                 reach += math.sqrt(col) * speeds[j]
             bound = gf[G_FACTOR] * reach + 1e-3
         s2 = 0.0
