@@ -180,3 +180,23 @@ def test_the_compiled_path_can_be_required() -> None:
     scenario = pf.load_config(ROOT / "configs" / "sagittal_reach.yaml")
     g = scenario.follower
     assert GuardedFollower(g.inner, g.settings, g.limits, g.observed, fast=True)._plan is not None
+
+
+def test_free_flyer_run_agrees(tmp_path) -> None:
+    """A posture velocity from ``pin.difference`` (no fused tick): the separate path."""
+    cfg = {
+        "model": {"urdf": str(ROOT / "urdf" / "sagittal_arm.urdf"), "free_flyer": True},
+        "partition": {"leader": ["root_joint", "hip", "shoulder"], "follower": ["elbow"]},
+        "task": {"frame": "hand", "axes": ["x", "y", "z"], "gain": 1.0,
+                 "targets": [[0.4, 0.0, 0.5]], "target_duration": 2.0},
+        "posture": {"gains": {"root_joint": 1.0, "hip": 2.0}},
+        "follower": {"type": "intent-filter", "alpha": 20.0},
+        "limits": {"velocity": {"elbow": 0.001}},
+        "simulation": {"dt": 0.01, "initial": {"shoulder": -2.0, "elbow": 0.5}},
+    }  # fmt: skip
+    fast = pf.build_scenario(cfg, base_dir=tmp_path)
+    plain = with_plain_guard(pf.build_scenario(cfg, base_dir=tmp_path))
+    assert fast.follower.inner._fast.hat_mode == kernels.HAT_GIVEN
+    a, b = pf.simulate(fast), pf.simulate(plain)
+    assert a.info["guard"]["saturated"] > 0
+    assert_same_run(a, b)
