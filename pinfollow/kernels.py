@@ -7,10 +7,14 @@ code of :mod:`pinfollow.inverse` and :mod:`pinfollow.followers` in one compiled 
 * :func:`solve_task` — eq. 4 with diagonal positive weights, ``q̇ = q̂̇ + W⁻¹Jᵀ y``,
   ``(JW⁻¹Jᵀ + λ²I) y = v − J q̂̇`` (λ² from :class:`~pinfollow.inverse.Damping`);
 * :func:`intent_filter_step` — eq. 6 lines 2–3 of one tick: the estimate update, the
-  posture velocity and :func:`solve_task`, keeping the follower's rows.
+  posture velocity and :func:`solve_task`, keeping the follower's rows;
+* :func:`guard_measure`, :func:`guard_command` and :func:`guarded_intent_step` — the
+  common tick of :class:`~pinfollow.guard.GuardedFollower` (measurement checks,
+  conditioning, ẋ speed bound, limit bounds), alone or around the intent filter's tick.
 
-The plain code is the reference; ``tests/test_kernels.py`` checks that both give the same
-numbers to 1e-12. Set ``PINFOLLOW_NO_JIT=1`` to switch the kernels off.
+The plain code is the reference; ``tests/test_kernels.py`` (``tests/test_guard_fast.py``
+for the guard) checks that both give the same numbers to 1e-12.
+Set ``PINFOLLOW_NO_JIT=1`` to switch the kernels off.
 """
 
 from __future__ import annotations
