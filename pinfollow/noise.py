@@ -39,6 +39,10 @@ def estimate_noise_gain(alpha: float, dt: float) -> float:
     return math.sqrt(a / (2.0 - a))
 
 
+#: Longest delay, in steps, a sensor model keeps in its buffer.
+MAX_DELAY_STEPS = 1e6
+
+
 class MeasurementModel:
     """A task-velocity sensor with white noise, a constant bias, a delay and dropouts.
 
@@ -69,6 +73,11 @@ class MeasurementModel:
             raise PinfollowError(f"measurement noise must be >= 0, got {self.noise.tolist()}")
         if not (delay >= 0 and math.isfinite(delay)):
             raise PinfollowError(f"measurement delay must be >= 0 s, got {delay!r}")
+        if delay / dt > MAX_DELAY_STEPS:
+            raise PinfollowError(
+                f"measurement delay must be at most {MAX_DELAY_STEPS:g} steps of dt = {dt:g} s, "
+                f"got {delay!r} s"
+            )
         if not 0 <= dropout < 1:
             raise PinfollowError(f"measurement dropout must be in [0, 1), got {dropout!r}")
         self.delay_steps = int(round(delay / dt))

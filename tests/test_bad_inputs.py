@@ -436,3 +436,10 @@ def test_faulty_streams_never_give_a_command_outside_the_limits(stream, strategy
         if np.all(np.isfinite(q)) and -0.1 <= q[2] <= 2.6:
             h = max(0.01, dt) if (dt > 0 and dt <= 0.05) else 0.01
             assert -0.1 - 1e-9 <= q[2] + u[0] * h <= 2.6 + 1e-9
+
+
+def test_absurd_measurement_delay_is_a_config_error():
+    """Found by the boundary property test: a delay of 1e300 s overflowed the step count."""
+    with pytest.raises(pf.ConfigError) as info:
+        pf.load_config(CONFIG, {"simulation.measurement": {"delay": 1e300}})
+    assert info.value.key == "simulation.measurement" and "delay" in str(info.value)

@@ -206,13 +206,17 @@ def build_measurement(r: Reader, value: Any, dim: int, dt: float) -> Measurement
     dropout = r.number(f"{key}.dropout", setting("dropout", 0.0), minimum=0.0)
     if dropout >= 1:
         raise r.error(f"{key}.dropout", f"expected a probability below 1, got {dropout:g}")
-    model = MeasurementModel(
-        dim,
-        dt,
-        noise=per_axis("noise", 0.0),
-        bias=per_axis("bias", None),
-        delay=r.number(f"{key}.delay", setting("delay", 0.0), minimum=0.0),
-        dropout=dropout,
-        seed=seed,
-    )
+    delay = r.number(f"{key}.delay", setting("delay", 0.0), minimum=0.0)
+    try:
+        model = MeasurementModel(
+            dim,
+            dt,
+            noise=per_axis("noise", 0.0),
+            bias=per_axis("bias", None),
+            delay=delay,
+            dropout=dropout,
+            seed=seed,
+        )
+    except PinfollowError as exc:
+        raise r.error(key, str(exc)) from None
     return None if model.is_identity else model
