@@ -11,6 +11,7 @@ installed distribution's file list, or from the environment variable
 
 from __future__ import annotations
 
+import functools
 import importlib.metadata
 import os
 from dataclasses import dataclass
@@ -81,6 +82,15 @@ def example_robot_data_dir() -> Path:
                 "example-robot-data's robots folder, the one holding ur_description/)"
             )
         return path.resolve()
+    return _installed_robots_dir()
+
+
+@functools.lru_cache(maxsize=1)
+def _installed_robots_dir() -> Path:
+    """The ``robots`` folder of the installed distribution.
+
+    Scanned once per process: the distribution's file list has tens of thousands of entries.
+    """
     try:
         dist = importlib.metadata.distribution(EXAMPLE_ROBOT_DATA_DIST)
     except importlib.metadata.PackageNotFoundError:

@@ -10,7 +10,10 @@ model (the least a follower step has to do).
 
 Figures (median over >= 2000 calls after warm-up, timed in batches of 20 calls):
   follower   one follower step: measurements in, joint velocities out, estimate updated
-  plain      the same step without the compiled kernels (plain NumPy reference)
+             (the intent filter itself, IntentFilterFollower.step)
+  guarded    the same behind the safety layer the configs put around it (GuardedFollower:
+             measurement checks, joint limits, conditioning records)
+  plain      the follower step without the compiled kernels (plain NumPy reference)
   loop       one whole simulated step (leader + follower + integrate + record)
   pink       pink's solve_ik (daqp) on the same robot: frame position + posture tasks
   trial      CPU time of a 168 s experiment trial (8400 steps at 50 Hz), 3-link arm
@@ -84,12 +87,17 @@ def bench_model(name: str, path: Path, calls: int) -> dict[str, dict[str, float]
         pin.forwardKinematics(model, data, q)
         pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
 
-    follower = scenario.follower
+    guarded = scenario.follower
+    follower = getattr(guarded, "inner", guarded)  # the intent filter itself
     dt = scenario.dt
 
     def follower_step() -> None:
         q, xdot = sample()
         follower.step(q, xdot, dt)
+
+    def guarded_step() -> None:
+        q, xdot = sample()
+        guarded.step(q, xdot, dt)
 
     def follower_plain() -> None:
         q, xdot = sample()
@@ -100,7 +108,10 @@ def bench_model(name: str, path: Path, calls: int) -> dict[str, dict[str, float]
         "follower": time_calls(follower_step, calls),
         "plain": time_calls(follower_plain, calls),
     }
-    follower.reset()
+    if guarded is not follower:
+        guarded.reset()
+        out["guarded"] = time_calls(guarded_step, calls)
+    guarded.reset()
 
     # whole simulated step: a run of `calls` steps, timed as a whole, several times
     short = pf.load_config(path, {"simulation.duration": calls * scenario.dt})
@@ -190,9 +201,9 @@ def report(results: dict) -> str:
     lines = [
         "machine: " + ", ".join(f"{k} {v}" for k, v in results["machine"].items()),
         "",
-        "| model | baseline FK+J [µs] | follower step [µs] (× baseline) | plain NumPy step [µs] (×) "
-        "| whole loop step [µs] (×) | pink solve_ik [µs] (pink / follower) |",
-        "|---|---:|---:|---:|---:|---:|",
+        "| model | baseline FK+J [µs] | follower step [µs] (× baseline) | guarded step [µs] (×) "
+        "| plain NumPy step [µs] (×) | whole loop step [µs] (×) | pink solve_ik [µs] (pink / follower) |",
+        "|---|---:|---:|---:|---:|---:|---:|",
     ]
     for name, r in results["models"].items():
         base = r["baseline"]["median_us"]
@@ -208,7 +219,8 @@ def report(results: dict) -> str:
             p = r["pink"]["median_us"]
             pink_cell = f"{p:.1f} ({p / r['follower']['median_us']:.0f}× slower)"
         lines.append(
-            f"| {name} | {base:.2f} | {cell('follower')} | {cell('plain')} | {cell('loop')} | {pink_cell} |"
+            f"| {name} | {base:.2f} | {cell('follower')} | {cell('guarded')} | {cell('plain')} "
+            f"| {cell('loop')} | {pink_cell} |"
         )
     t = results["trial"]
     lines += [
