@@ -60,6 +60,8 @@ class Follower(abc.ABC):
         self.v_F = self.v_F0.copy()
         self._nq, self._nv = model.nq, model.nv
         self._q_shape = (model.nq,)
+        # inverses with some follower columns frozen, by frozen set (see command_holding)
+        self._held_cache: dict[tuple[int, ...], WeightedInverse] = {}
 
     def reset(self) -> None:
         """Forget what was observed: ``v_F`` back to its initial value."""
@@ -258,8 +260,6 @@ class IntentFilterFollower(Follower):
         return self.inverse.solve(J, self.v_F, hat)[self._follower]
 
     def command_holding(self, q, J, held, held_velocity):  # noqa: D102 (see Follower)
-        if not hasattr(self, "_held_cache"):
-            self._held_cache: dict[tuple[int, ...], WeightedInverse] = {}
         hat = self.posture.velocity(q)[self._active] if self.use_nullspace else None
         return _solve_holding(
             self, self.inverse, self._held_cache, self.v_F, hat, J, held, held_velocity
@@ -327,8 +327,6 @@ class CentralizedFollower(Follower):
         return self.inverse.solve(J, self.v_F, hat)[self._follower]
 
     def command_holding(self, q, J, held, held_velocity):  # noqa: D102 (see Follower)
-        if not hasattr(self, "_held_cache"):
-            self._held_cache: dict[tuple[int, ...], WeightedInverse] = {}
         hat = self.posture.velocity(q)[self._active]
         return _solve_holding(
             self, self.inverse, self._held_cache, self.v_F, hat, J, held, held_velocity
