@@ -71,6 +71,9 @@ class Participant:
             (eq. 2 on the delayed error).
         movement_time: Duration of a minimum-jerk reach [s].
         seed: Seed of the motor noise (same seed, same run).
+        joint_limits: Keep the joints it moves inside the model's position limits (the
+            URDF's, taken as the human's range of motion): each speed is cut so that no
+            joint passes its limit over the next step.
     """
 
     weights: dict[str, float] = field(default_factory=dict)
@@ -83,6 +86,7 @@ class Participant:
     reaching: str = "minimum-jerk"
     movement_time: float = 1.0
     seed: int = 0
+    joint_limits: bool = True
 
     def __post_init__(self) -> None:
         def check(key: str, value: float, positive: bool = False) -> None:
@@ -141,6 +145,10 @@ class Participant:
                 kwargs[key] = float(v)
         if "seed" in kwargs and not isinstance(kwargs["seed"], int):
             raise PinfollowError(f"participant seed: expected an integer, got {kwargs['seed']!r}")
+        if "joint_limits" in kwargs and not isinstance(kwargs["joint_limits"], bool):
+            raise PinfollowError(
+                f"participant joint_limits: expected true or false, got {kwargs['joint_limits']!r}"
+            )
         return cls(**kwargs)
 
     def to_mapping(self) -> dict[str, Any]:
@@ -232,7 +240,11 @@ class SimulatedHuman:
       ``v = ẋ_r(t) − γ (x̃ − x_r(t − τ))`` (feedforward plus delayed feedback);
     * ``q̇ = J#_h v + N_h q̂̇_h`` (eq. 4) with the participant's W and K, over the joints of
       its planning mode; then each speed is bounded by ``max_speed`` (the vector is
-      scaled) and Gaussian noise of std ``noise + signal_noise·|q̇ᵢ|`` is added.
+      scaled) and Gaussian noise of std ``noise + signal_noise·|q̇ᵢ|`` is added;
+    * with ``joint_limits`` (the human's range of motion): a joint that would pass its
+      position limit over the next step is held still and eq. 4 is solved again without
+      it (the others take over), and each speed is finally cut to
+      ``[(q_lo − q)/dt, (q_hi − q)/dt]``.
 
     Args:
         model: The Pinocchio model.
@@ -244,6 +256,8 @@ class SimulatedHuman:
         participant: Delay, noise, speed bound and reaching of this participant.
         mode: ``"paper"``, ``"aware"`` (with ``synergy``) or ``"all"`` (condition HC).
         synergy: ``S`` of ``q̇_F = S q̇_L`` for ``mode="aware"`` (FE: zeros).
+        dt: The loop's time step [s], for the range of motion (``None``: a joint at its
+            limit only stops; it may pass it by one step).
     """
 
     def __init__(
@@ -259,6 +273,7 @@ class SimulatedHuman:
         mode: str = "paper",
         synergy: np.ndarray | None = None,
         damping: Damping = DEFAULT_DAMPING,
+        dt: float | None = None,
     ):
         if mode not in PLANNING_MODES:
             raise PinfollowError(f"planning mode must be one of {PLANNING_MODES}; got {mode!r}")
@@ -279,6 +294,10 @@ class SimulatedHuman:
         self.inverse = WeightedInverse(w, damping)
         self._x = _DelayLine()
         self._xd = _DelayLine()
+        joints = partition.active_idx if mode == "all" else partition.leader_idx
+        self._range = _range_of_motion(model, joints) if participant.joint_limits else None
+        self._frozen: dict[tuple[int, ...], WeightedInverse] = {}
+        self.dt = dt
         self.reset()
 
     def reset(self) -> None:
@@ -317,19 +336,67 @@ class SimulatedHuman:
         seen = t - self.participant.delay
         v = self.intended_velocity(self._x.at(seen), self._xd.at(seen), t)
         hat = self.posture.velocity(q)[self._active]
-        ls, fs = self.partition.leader_slice, self.partition.follower_slice
-        if self.mode == "aware":
-            J_seen = J[:, ls] + J[:, fs] @ self.synergy
-            qdot = self.inverse.solve(J_seen, v, hat[ls])
-        else:
-            qdot = self.inverse.solve(J, v, hat)
-            if self.mode == "paper":
-                qdot = qdot[ls]
+        qdot = self._plan(J, v, hat, ())
+        if self._range is not None:
+            qdot = self._redistribute(q, J, v, hat, qdot)
         qdot = self._motor(qdot)
+        if self._range is not None:
+            qdot = self._within_range(q, qdot)
         if self.mode == "all":
             self.last_plan = qdot
-            return qdot[ls]
+            return qdot[self.partition.leader_slice]
         return qdot
+
+    def _plan(
+        self, J: np.ndarray, v: np.ndarray, hat: np.ndarray, frozen: tuple[int, ...]
+    ) -> np.ndarray:
+        """Eq. 4 over the joints of the planning mode, with the ``frozen`` ones held still."""
+        inverse = self.inverse if not frozen else self._frozen_inverse(frozen)
+        ls, fs = self.partition.leader_slice, self.partition.follower_slice
+        if self.mode == "aware":
+            return inverse.solve(J[:, ls] + J[:, fs] @ self.synergy, v, hat[ls])
+        qdot = inverse.solve(J, v, hat)
+        return qdot[ls] if self.mode == "paper" else qdot
+
+    def _frozen_inverse(self, frozen: tuple[int, ...]) -> WeightedInverse:
+        inverse = self._frozen.get(frozen)
+        if inverse is None:
+            w = self.inverse.weights.copy()
+            w[list(frozen)] = np.inf
+            inverse = self._frozen[frozen] = WeightedInverse(w, self.inverse.damping)
+        return inverse
+
+    def _redistribute(
+        self, q: np.ndarray, J: np.ndarray, v: np.ndarray, hat: np.ndarray, qdot: np.ndarray
+    ) -> np.ndarray:
+        """A joint that would leave its range is held still and the plan made again without it.
+
+        As a person at the end of a joint's range moves the others: the joints it plans
+        with come first in the inverse's weights, so a held joint gets an infinite weight.
+        """
+        lo, hi = self._range_bounds(q)
+        frozen: tuple[int, ...] = ()
+        for _ in range(qdot.size):
+            over = [i for i in np.flatnonzero((qdot < lo) | (qdot > hi)) if i not in frozen]
+            if not over:
+                break
+            frozen = tuple(sorted({*frozen, *(int(i) for i in over)}))
+            qdot = self._plan(J, v, hat, frozen)
+        return qdot
+
+    def _range_bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Joint speeds that keep each commanded joint inside its range over the next step."""
+        q_index, lower, upper = self._range
+        pos = q[q_index]
+        if self.dt is None:  # no step length: only stop at the limit
+            return np.where(pos <= lower, 0.0, -np.inf), np.where(pos >= upper, 0.0, np.inf)
+        return (lower - pos) / self.dt, (upper - pos) / self.dt
+
+    def _within_range(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        """Cut each speed so that no joint passes its position limit over the next step."""
+        lo, hi = self._range_bounds(q)
+        bound = self.participant.max_speed
+        return np.clip(qdot, np.maximum(lo, -bound), np.minimum(hi, bound))
 
     def _motor(self, qdot: np.ndarray) -> np.ndarray:
         """Bound the joint speeds (scaling the vector), then add motor noise."""
@@ -339,6 +406,28 @@ class SimulatedHuman:
             qdot = qdot * (p.max_speed / peak)
         sd = p.noise + p.signal_noise * np.abs(qdot)
         return qdot + sd * self._rng.standard_normal(qdot.size)
+
+
+def _range_of_motion(model: pin.Model, tangent: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Configuration index and position limits of each tangent coordinate in ``tangent``.
+
+    Joints with one coordinate (revolute, prismatic) take the model's limits; others
+    (continuous, spherical, free-flyer) are unbounded here.
+    """
+    q_index = np.zeros(tangent.size, dtype=np.intp)
+    lower = np.full(tangent.size, -np.inf)
+    upper = np.full(tangent.size, np.inf)
+    for jid in range(1, model.njoints):
+        joint = model.joints[jid]
+        if joint.nq != 1 or joint.nv != 1:
+            continue
+        hits = np.flatnonzero(tangent == joint.idx_v)
+        if hits.size:
+            i = hits[0]
+            q_index[i] = joint.idx_q
+            lower[i] = model.lowerPositionLimit[joint.idx_q]
+            upper[i] = model.upperPositionLimit[joint.idx_q]
+    return q_index, lower, upper
 
 
 class ParticipantJoints(Follower):

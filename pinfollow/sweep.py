@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import csv
+import functools
 import hashlib
 import itertools
 import json
@@ -116,9 +117,28 @@ def expand_grid(grid: Mapping[str, Sequence[Any]]) -> list[dict[str, Any]]:
 
 
 def run_id(config: Mapping[str, Any], overrides: Mapping[str, Any]) -> str:
-    """A stable name of one run: a hash of the config and its overrides (16 hex digits)."""
-    blob = json.dumps({"config": config, "overrides": overrides}, sort_keys=True, default=str)
+    """A stable name of one run (16 hex digits).
+
+    It hashes the config, its overrides and the code (:func:`code_fingerprint`), so a
+    resumed sweep reuses only the runs the same pinfollow computed.
+    """
+    blob = json.dumps(
+        {"config": config, "overrides": overrides, "code": code_fingerprint()},
+        sort_keys=True,
+        default=str,
+    )
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+@functools.lru_cache(maxsize=1)
+def code_fingerprint() -> str:
+    """A hash of pinfollow's own source files: it changes whenever the code does."""
+    root = Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        digest.update(str(path.relative_to(root)).encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
 
 
 def _atomic_write(path: Path, text: str) -> None:

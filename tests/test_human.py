@@ -166,3 +166,26 @@ def test_bundled_example_recording_runs():
     s = pf.load_config(ROOT / "configs" / "recorded_3link.yaml", {"simulation.duration": 1.0})
     tr = pf.simulate(s)
     assert tr.metrics()["distance_error"] > 0
+
+
+def _reach_behind(joint_limits: bool):
+    """A participant reaching for a point behind the body, low: the shoulder must turn
+    past -pi (arm down and back), outside the URDF's range [-3.14159, 1.0]."""
+    over = {
+        "task.targets": [[-0.3, 0.15]],
+        "simulation.duration": 6.0,
+        "follower.type": "fixed",
+        "leader.participant.joint_limits": joint_limits,
+    }
+    return pf.simulate(pf.load_config(ROOT / "configs" / "experiment_3link.yaml", over))
+
+
+def test_participant_stays_in_its_range_of_motion():
+    """The URDF's joint limits are the participant's range of motion: it stops there."""
+    free = _reach_behind(joint_limits=False)
+    bounded = _reach_behind(joint_limits=True)
+    hip, shoulder = free.q_names.index("q.hip"), free.q_names.index("q.shoulder")
+    assert free.q[:, shoulder].min() < -3.5  # the reach needs more than the range
+    assert bounded.q[:, shoulder].min() >= -3.14159 - 1e-9
+    assert np.abs(bounded.q[:, hip]).max() <= 1.2 + 1e-9
+    assert bounded.metrics()["final_error"] > free.metrics()["final_error"]  # it cannot get there

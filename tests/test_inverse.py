@@ -134,9 +134,10 @@ def test_zero_weight_equals_small_weight_limit(problem, data):
     np.testing.assert_allclose(J @ N0, 0.0, atol=1e-9)
     v = data.draw(arrays(float, (J.shape[0],), elements=entries))
     hat = data.draw(arrays(float, (n,), elements=entries))
-    # first-order gap of the small-weight solve: eps / (w_min s_min(J_z)^2) times |v - J hat|
+    # first-order gap of the small-weight solve: eps ||J||^2 / (w_min s_min(J_z)^2) |v - J hat|
     s_min = np.linalg.svd(J[:, zeros], compute_uv=False).min()
-    bound = 2e-7 / (w[w > 0].min() * s_min**2) * (1.0 + np.linalg.norm(v - J @ hat))
+    scale = (1.0 + np.linalg.norm(J, 2) ** 2) * (1.0 + np.linalg.norm(v - J @ hat))
+    bound = 2e-7 * scale / (w[w > 0].min() * s_min**2)
     np.testing.assert_allclose(
         WeightedInverse(w, NO_DAMPING).solve(J, v, hat),
         WeightedInverse(w_small, NO_DAMPING).solve(J, v, hat),

@@ -173,3 +173,13 @@ def test_cli_sweep(tmp_path, capsys):
     assert "0 run now, 2 already done" in capsys.readouterr().out
     assert main(["sweep", str(CONFIG), "--grid", "follower.alpha", "--out", str(out)]) == 2
     assert "no '='" in capsys.readouterr().err
+
+
+def test_run_id_changes_with_the_code(monkeypatch):
+    """A resumed sweep must not reuse runs that another version of the code computed."""
+    from pinfollow import sweep
+
+    cfg, point = {"a": 1}, {"b": 2}
+    before = sweep.run_id(cfg, point)
+    monkeypatch.setattr(sweep, "code_fingerprint", lambda: "another version")
+    assert sweep.run_id(cfg, point) != before

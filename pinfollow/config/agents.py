@@ -198,7 +198,9 @@ def build_leader(
     if ltype == "recorded":
         return _recorded_leader(r, lead, problem, follower, base, dt, resolved)
     if ltype == "simulated-human":
-        return _simulated_human(r, lead, problem, damping, follower, ftype, over, synergy, resolved)
+        return _simulated_human(
+            r, lead, problem, damping, follower, ftype, over, synergy, resolved, dt
+        )
     p = problem
     leader = PaperLeader(
         p.model, p.partition, p.task, p.posture, weights, p.gain, synergy=synergy, damping=damping
@@ -244,6 +246,7 @@ def _simulated_human(
     over: Mapping[str, Any],
     synergy: np.ndarray | None,
     resolved: dict[str, Any],
+    dt: float,
 ) -> LeaderSection:
     """``leader.type: simulated-human``: a participant model of ``leader.participant``.
 
@@ -273,6 +276,7 @@ def _simulated_human(
             mode=mode,
             synergy=synergy,
             damping=damping,
+            dt=dt,
         )
         if mode == "all":
             follower = ParticipantJoints(p.model, p.partition, p.task, human_posture, leader)
