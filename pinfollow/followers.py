@@ -308,19 +308,12 @@ class CentralizedFollower(Follower):
 
     def step(self, q, xdot, dt, qdot=None):  # noqa: D102
         self.check_measurement(q, xdot, dt)
-        plan = self._fast
-        if plan is not None:
-            J6 = pin.computeFrameJacobian(
-                self.model, self.kinematics.data, q, self.task.frame_id, pin.LOCAL_WORLD_ALIGNED
+        if self._fast is not None:
+            out = self.kinematics.reach_tick(
+                self._fast, self.posture, q, self.target, self.gain, self.v_F
             )
-            if plan.hat_mode == kernels.HAT_GIVEN:
-                plan.set_hat(self.posture.velocity(q)[self._active])
-            position = self.kinematics.data.oMf[self.task.frame_id].translation
-            status = kernels.reach_step(
-                J6, position, q, self.target, self.gain, self.v_F, plan.fbuf, plan.ibuf, plan.out
-            )
-            if status == kernels.OK:
-                return plan.out.copy()
+            if out is not None:
+                return out
         x, J = self.kinematics.evaluate(q)
         self.v_F = -self.gain * (x - self.target)
         hat = self.posture.velocity(q)[self._active]

@@ -72,7 +72,6 @@ class PaperLeader:
             )  # fmt: skip
         else:
             self.inverse = WeightedInverse(weights[partition.leader_slice], damping)
-        self._frame_id = task.frame_id
         self._v_L = np.zeros(task.dim)
 
     def reset(self) -> None:
@@ -84,20 +83,10 @@ class PaperLeader:
 
     def command(self, q: np.ndarray, x_d: np.ndarray, t: float) -> np.ndarray:
         """The leader's tangent velocity (l,) at ``q`` reaching for ``x_d``."""
-        plan = self._fast
-        if plan is not None:
-            kin = self.kinematics
-            J6 = pin.computeFrameJacobian(
-                kin.model, kin.data, q, self._frame_id, pin.LOCAL_WORLD_ALIGNED
-            )
-            if plan.hat_mode == kernels.HAT_GIVEN:
-                plan.set_hat(self.posture.velocity(q)[self._active])
-            position = kin.data.oMf[self._frame_id].translation
-            status = kernels.reach_step(
-                J6, position, q, x_d, self.gain, self._v_L, plan.fbuf, plan.ibuf, plan.out
-            )
-            if status == kernels.OK:
-                return plan.out.copy()
+        if self._fast is not None:
+            out = self.kinematics.reach_tick(self._fast, self.posture, q, x_d, self.gain, self._v_L)
+            if out is not None:
+                return out
         x, J = self.kinematics.evaluate(q)
         v_L = self.task_velocity(x, x_d)
         hat = self.posture.velocity(q)[self._active]
