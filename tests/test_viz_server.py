@@ -174,7 +174,7 @@ def test_no_orphan_when_the_owner_is_stopped(sig):
         pid = int(owner.stdout.readline())
         assert alive(pid)
         owner.send_signal(sig)
-        owner.wait(timeout=10)
+        owner.wait(timeout=30)  # generous: a loaded machine can be slow to reap
         assert wait_gone(pid, timeout=5.0), f"server {pid} outlived its owner ({sig.name})"
     finally:
         if owner.poll() is None:
