@@ -596,3 +596,20 @@ def plot_sweep(
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def mismatch_table(values: Sequence[float], errors: np.ndarray) -> str:
+    """Text of a leader-vs-follower assumption heatmap (figs. 2 and 3c).
+
+    Args:
+        values: The assumed values (rows: the leader's, columns: the follower's).
+        errors: The error of each pair, shape (len(values), len(values)).
+    """
+    lines = ["mismatch joint error (rows: leader w_F, columns: follower w_F):"]
+    lines.append("        " + "".join(f"{v:8g}" for v in values))
+    lines += [f"{v:8g}" + "".join(f"{z:8.4f}" for z in errors[i]) for i, v in enumerate(values)]
+    spread = np.nanmax(errors, axis=0) - np.nanmin(errors, axis=0)
+    lines.append(
+        f"range over the leader's assumption, by follower w_F: {np.round(spread, 4).tolist()}"
+    )
+    return "\n".join(lines)

@@ -20,7 +20,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import pinfollow as pf
-from pinfollow.sweep import run_sweep
+from pinfollow.sweep import mismatch_table, run_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "paper_1d.yaml"
@@ -112,12 +112,7 @@ def main() -> None:
             f"  {r['weights.q_F']:8.4g} {r['task_error']:.4f} "
             f"{r['nullspace_error']:.4f} {r['joint_error']:.4f}"
         )
-    print("mismatch joint error (rows: leader w_F, columns: follower w_F):")
-    print("        " + "".join(f"{v:8g}" for v in MISMATCH))
-    for i, v in enumerate(MISMATCH):
-        print(f"{v:8g}" + "".join(f"{z:8.4f}" for z in Z[i]))
-    spread = np.nanmax(Z, axis=0) - np.nanmin(Z, axis=0)
-    print("range over the leader's assumption, by follower w_F:", np.round(spread, 4).tolist())
+    print(mismatch_table(MISMATCH, Z))
 
 
 if __name__ == "__main__":

@@ -21,7 +21,7 @@ import numpy as np
 from matplotlib.colors import LogNorm
 
 import pinfollow as pf
-from pinfollow.sweep import run_sweep
+from pinfollow.sweep import mismatch_table, run_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "paper_3link.yaml"
@@ -94,12 +94,7 @@ def main() -> None:
         f"final error leader-follower {lf.metrics()['final_error']:.2e} m, "
         f"centralized {ref.metrics()['final_error']:.2e} m"
     )
-    print("mismatch joint error (rows: leader w_F, columns: follower w_F):")
-    print("        " + "".join(f"{v:8g}" for v in MISMATCH))
-    for i, v in enumerate(MISMATCH):
-        print(f"{v:8g}" + "".join(f"{z:8.4f}" for z in Z[i]))
-    spread = np.nanmax(Z, axis=0) - np.nanmin(Z, axis=0)
-    print("range over the leader's assumption, by follower w_F:", np.round(spread, 4).tolist())
+    print(mismatch_table(MISMATCH, Z))
 
 
 if __name__ == "__main__":
