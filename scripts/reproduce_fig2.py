@@ -20,7 +20,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import pinfollow as pf
-from pinfollow.sweep import mismatch_table, run_sweep
+from pinfollow.sweep import mismatch_matrix, mismatch_table, plot_mismatch, run_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "paper_1d.yaml"
@@ -86,21 +86,8 @@ def main() -> None:
     ax[3].set_title("(d) trade-off over w_F")
     ax[3].legend(fontsize=8)
 
-    Z = np.full((len(MISMATCH), len(MISMATCH)), np.nan)
-    for r in mism.rows:
-        Z[MISMATCH.index(r["leader.weights.q_F"]), MISMATCH.index(r["follower.weights.q_F"])] = r[
-            "joint_error"
-        ]
-    im = ax[4].imshow(Z, origin="lower", cmap="viridis")
-    ax[4].set_xticks(range(len(MISMATCH)), [f"{v:g}" for v in MISMATCH])
-    ax[4].set_yticks(range(len(MISMATCH)), [f"{v:g}" for v in MISMATCH])
-    ax[4].set_xlabel("w_F assumed by the follower")
-    ax[4].set_ylabel("w_F assumed by the leader")
-    ax[4].set_title("(e) joint error vs centralized [m]")
-    for i in range(len(MISMATCH)):
-        for j in range(len(MISMATCH)):
-            ax[4].text(j, i, f"{Z[i, j]:.3f}", ha="center", va="center", fontsize=7, color="w")
-    fig.colorbar(im, ax=ax[4])
+    Z = mismatch_matrix(mism.rows, MISMATCH, "leader.weights.q_F", "follower.weights.q_F")
+    plot_mismatch(ax[4], MISMATCH, Z, title="(e) joint error vs centralized [m]")
     fig.suptitle("Fig. 2 reproduced: 1-D example, v_L = −1.2 (x − 1), k = 1, α = 10, dt = 0.01 s")
     Path(args.png).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.png, dpi=110)

@@ -21,7 +21,7 @@ import numpy as np
 from matplotlib.colors import LogNorm
 
 import pinfollow as pf
-from pinfollow.sweep import mismatch_table, run_sweep
+from pinfollow.sweep import mismatch_matrix, mismatch_table, plot_mismatch, run_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "paper_3link.yaml"
@@ -62,21 +62,11 @@ def main() -> None:
         a.set_title(title)
     ax[0].legend(fontsize=7, ncol=2)
 
-    Z = np.full((len(MISMATCH), len(MISMATCH)), np.nan)
-    for r in mism.rows:
-        Z[
-            MISMATCH.index(r["leader.weights.elbow"]), MISMATCH.index(r["follower.weights.elbow"])
-        ] = r["joint_error"]
-    im = ax[2].imshow(Z, origin="lower", cmap="viridis", norm=LogNorm())
-    ax[2].set_xticks(range(len(MISMATCH)), [f"{v:g}" for v in MISMATCH])
-    ax[2].set_yticks(range(len(MISMATCH)), [f"{v:g}" for v in MISMATCH])
-    ax[2].set_xlabel("elbow w_F assumed by the follower")
-    ax[2].set_ylabel("elbow w_F assumed by the leader")
-    ax[2].set_title("(c) joint error vs centralized [rad] (log colour)")
-    for i in range(len(MISMATCH)):
-        for j in range(len(MISMATCH)):
-            ax[2].text(j, i, f"{Z[i, j]:.3f}", ha="center", va="center", fontsize=7, color="w")
-    fig.colorbar(im, ax=ax[2])
+    Z = mismatch_matrix(mism.rows, MISMATCH, "leader.weights.elbow", "follower.weights.elbow")
+    plot_mismatch(
+        ax[2], MISMATCH, Z, title="(c) joint error vs centralized [rad] (log colour)",
+        what="elbow w_F", norm=LogNorm(),
+    )  # fmt: skip
     fig.suptitle("Fig. 3 reproduced: 3-link arm, γ = 0.1, K = diag(2, 0, 0), α = 10, dt = 0.01 s")
     Path(args.png).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.png, dpi=110)

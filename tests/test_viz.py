@@ -8,7 +8,7 @@ import math
 import re
 import subprocess
 import sys
-import time
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -238,24 +238,32 @@ def test_live_viewer_paces_to_speed_without_waiting_for_display(arm):
     np.testing.assert_allclose(np.array(marker).reshape(4, 4).T[:3, 3], scene.spec.targets[1])
 
 
-def test_slow_display_does_not_slow_the_loop(arm):
+def test_a_stuck_display_does_not_hold_the_loop(arm):
+    """The loop never waits for the display: with the display blocked, every step runs."""
     scene, _ = make_scene(arm)
     original = scene.show
+    release = threading.Event()
 
-    def slow_show(q, target=None):
-        time.sleep(0.05)
+    def stuck_show(q, target=None):
+        release.wait()  # a display that does not come back until released
         original(q, target)
 
-    scene.show = slow_show
+    scene.show = stuck_show
     viewer = LiveViewer(scene, n_targets=2, target_duration=0.5, speed=math.inf)
-    start = time.perf_counter()
-    for k in range(2000):
-        viewer(k, k * 0.01, Q0)
-    loop_time = time.perf_counter() - start
+
+    def loop():
+        for k in range(2000):
+            viewer(k, k * 0.01, Q0)
+
+    runner = threading.Thread(target=loop, daemon=True)
+    runner.start()
+    runner.join(timeout=60)  # only a bound for a broken viewer; the loop does not wait
+    done = not runner.is_alive()
+    steps, frames = viewer.steps, viewer.frames
+    release.set()
     viewer.close()
-    # 2000 displays would take 100 s; the loop must not wait for them.
-    assert loop_time < 1.0
-    assert viewer.frames < 200
+    assert done, "the control loop waited for a blocked display"
+    assert steps == 2000 and frames <= 1
 
 
 def test_target_index_schedule():
