@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import copy
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -119,3 +121,17 @@ def weighted_pinv(J: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     Winv = np.linalg.inv(W)
     Jp = Winv @ J.T @ np.linalg.inv(J @ Winv @ J.T)
     return Jp, np.eye(J.shape[1]) - Jp @ J
+
+
+@pytest.fixture(scope="session")
+def make_run_dir(tmp_path_factory):
+    """A function writing a run folder with ``pinfollow run CONFIG --out DIR`` (a subprocess)."""
+
+    def make(config: Path = PAPER_3LINK, duration: float = 1.0) -> Path:
+        out = tmp_path_factory.mktemp("run")
+        cmd = [sys.executable, "-m", "pinfollow", "run", str(config), "--out", str(out)]
+        cmd += ["--set", f"simulation.duration={duration}", "--no-plot"]
+        subprocess.run(cmd, check=True, capture_output=True, cwd=REPO)
+        return out
+
+    return make

@@ -49,26 +49,8 @@ def arm():
 
 
 @pytest.fixture(scope="module")
-def run_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("run")
-    subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pinfollow",
-            "run",
-            str(CONFIG),
-            "--out",
-            str(out),
-            "--set",
-            "simulation.duration=1.0",
-            "--no-plot",
-        ],
-        check=True,
-        capture_output=True,
-        cwd=ROOT,
-    )
-    return out
+def run_dir(make_run_dir):
+    return make_run_dir(CONFIG, duration=1.0)
 
 
 def make_scene(arm, leader=("hip", "shoulder"), follower=("elbow",)):

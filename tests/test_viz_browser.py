@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import colorsys
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -31,26 +29,8 @@ pytestmark = [
 
 
 @pytest.fixture(scope="module")
-def run_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("run")
-    subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pinfollow",
-            "run",
-            str(CONFIG),
-            "--out",
-            str(out),
-            "--set",
-            "simulation.duration=2.0",
-            "--no-plot",
-        ],
-        check=True,
-        capture_output=True,
-        cwd=ROOT,
-    )
-    return out
+def run_dir(make_run_dir):
+    return make_run_dir(CONFIG, duration=2.0)
 
 
 def hue_pixels(png: Path, rgba: tuple[float, ...], tol: float = 0.03) -> int:
