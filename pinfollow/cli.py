@@ -7,16 +7,15 @@ one-paragraph message on stderr, no traceback (``--debug`` shows it).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
-import tempfile
 import traceback
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
 from .errors import PinfollowError
+from .files import write_json, write_text
 
 EXIT_USER_ERROR = 2
 
@@ -128,23 +127,6 @@ def _config_path(arg: str | None) -> Path:
     from .config import DEFAULT_CONFIG
 
     return Path(arg) if arg else DEFAULT_CONFIG
-
-
-def write_json(path: Path, data: dict) -> None:
-    """Write JSON atomically (temporary file renamed into place)."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    with os.fdopen(fd, "w") as fh:
-        json.dump(data, fh, indent=2, sort_keys=False)
-        fh.write("\n")
-    os.replace(tmp, path)
-
-
-def write_text(path: Path, text: str) -> None:
-    """Write text atomically."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
 
 
 def write_partial(out: Path, exc: BaseException) -> bool:

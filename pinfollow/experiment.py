@@ -31,6 +31,7 @@ import numpy as np
 
 from .config import apply_overrides
 from .errors import ConfigError, PinfollowError
+from .files import atomic_open
 from .human import Participant, draw_participants
 from .sweep import read_config_source, run_points
 
@@ -196,16 +197,13 @@ def write_table(path: Path, rows: Sequence[Mapping[str, Any]]) -> Path:
     columns: list[str] = []
     for r in rows:
         columns.extend(k for k in r if k not in columns)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    with tmp.open("w", newline="") as fh:
+    with atomic_open(path, newline="") as fh:
         w = csv.writer(fh)
         w.writerow(columns)
         for r in rows:
             w.writerow(
                 [repr(r[c]) if isinstance(r.get(c), float) else r.get(c, "") for c in columns]
             )
-    os.replace(tmp, path)
     return path
 
 

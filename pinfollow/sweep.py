@@ -22,7 +22,6 @@ import json
 import math
 import os
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -33,6 +32,7 @@ import numpy as np
 import yaml
 
 from .errors import ConfigError, PinfollowError
+from .files import atomic_open, write_text
 
 #: A grid: dotted config key → the values it takes.
 Grid = dict[str, list[Any]]
@@ -141,19 +141,6 @@ def code_fingerprint() -> str:
     return digest.hexdigest()[:16]
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 @dataclass(frozen=True)
 class RunSpec:
     """Everything a worker needs for one run (picklable).
@@ -219,8 +206,8 @@ def run_one(spec: RunSpec) -> dict[str, float]:
         out = Path(spec.out)
         if spec.keep_trajectory:
             traj.write_csv(out / "trajectory.csv")
-        _atomic_write(out / "overrides.json", json.dumps(spec.overrides, indent=2, default=str))
-        _atomic_write(out / "metrics.json", json.dumps(metrics, indent=2))
+        write_text(out / "overrides.json", json.dumps(spec.overrides, indent=2, default=str))
+        write_text(out / "metrics.json", json.dumps(metrics, indent=2))
     return metrics
 
 
@@ -526,15 +513,11 @@ def write_results(path: Path, rows: Sequence[Mapping[str, Any]], keys: Sequence[
     fixed = ["run", "status", *keys]
     metric_cols = sorted({c for r in rows for c in r if c not in fixed and c != "error"})
     columns = fixed + metric_cols + (["error"] if any("error" in r for r in rows) else [])
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    with os.fdopen(fd, "w", newline="") as fh:
+    with atomic_open(path, newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(columns)
         for row in rows:
             writer.writerow([_cell(row.get(c, "")) for c in columns])
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
     return path
 
 

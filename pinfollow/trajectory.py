@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import csv
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -18,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import PinfollowError
+from .files import atomic_open
 
 
 def coordinate_names(model: pin.Model, prefix: str, tangent: bool) -> list[str]:
@@ -109,18 +109,11 @@ class Trajectory:
     def write_csv(self, path: str | os.PathLike[str]) -> Path:
         """Write the CSV atomically (a temporary file renamed into place)."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-        try:
-            with os.fdopen(fd, "w", newline="") as fh:
-                writer = csv.writer(fh)
-                writer.writerow(self.columns())
-                for row in self.table():
-                    writer.writerow([repr(float(v)) for v in row])
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with atomic_open(path, newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(self.columns())
+            for row in self.table():
+                writer.writerow([repr(float(v)) for v in row])
         return path
 
     @classmethod

@@ -24,6 +24,8 @@ import tornado.web
 import zmq
 from meshcat.servers import zmqserver
 
+from ..files import write_text
+
 HOST = "127.0.0.1"
 #: How often the server checks that its parent process is still alive [ms].
 PARENT_POLL_MS = 500
@@ -67,9 +69,7 @@ class LoopbackBridge(zmqserver.ZMQWebSocketBridge):
 
 
 def _write_ready(path: Path, info: dict[str, Any]) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(info))
-    os.replace(tmp, path)
+    write_text(path, json.dumps(info))
 
 
 def main(argv: list[str] | None = None) -> int:

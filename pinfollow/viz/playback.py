@@ -15,6 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ModelError, PinfollowError
+from ..files import write_text
 from ..trajectory import Trajectory, coordinate_names
 from ._deps import require_meshcat
 from .animation import DEFAULT_FPS, build_animation, frame_rows
@@ -157,12 +158,7 @@ def export_html(
     vis = meshcat.Visualizer(window=recorder)
     record_playback(vis, scenario, traj, speed=speed, fps=fps, play=play)
     path = Path(html)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(
-        recorder.get_scene(title=f"pinfollow: {Path(run_dir).resolve().name}"), encoding="utf-8"
-    )
-    os.replace(tmp, path)
+    write_text(path, recorder.get_scene(title=f"pinfollow: {Path(run_dir).resolve().name}"))
     return path
 
 
