@@ -5,6 +5,7 @@ redundant systems: Towards collaborative wearable robots" (ICRA 2021), on Pinocc
 """
 
 from .config import PinfollowWarning, build_scenario, load_config
+from .controller import Controller
 from .errors import (
     ConfigError,
     MeasurementError,
@@ -20,11 +21,15 @@ from .followers import (
     Follower,
     IntentFilterFollower,
     LinearSynergyFollower,
+    NullspaceOnlyFollower,
+    SynergyOnlyFollower,
 )
+from .guard import Guard, GuardSettings
 from .inverse import Damping, WeightedInverse, weighted_pseudoinverse
-from .leaders import PaperLeader
+from .leaders import Leader, PaperLeader, RecordedLeader, SimulatedHuman
 from .loop import simulate
 from .metrics import compute_metrics
+from .parameters import AgentContext, Parameter
 from .partition import JointPartition, tangent_vector
 from .posture import Posture, posture_from_names
 from .robot import Robot, load_robot
@@ -35,24 +40,34 @@ from .trajectory import Trajectory
 __version__ = "0.1.0"
 
 __all__ = [
+    "AgentContext",
     "CentralizedFollower",
     "ConfigError",
+    "Controller",
     "Damping",
     "FixedFollower",
     "Follower",
     "FrameTask",
+    "Guard",
+    "GuardSettings",
     "IntentFilterFollower",
     "JointPartition",
+    "Leader",
     "LinearSynergyFollower",
     "MeasurementError",
     "ModelError",
+    "NullspaceOnlyFollower",
     "PaperLeader",
+    "Parameter",
     "PartitionError",
     "PinfollowError",
     "PinfollowWarning",
     "Posture",
+    "RecordedLeader",
     "Robot",
     "Scenario",
+    "SimulatedHuman",
+    "SynergyOnlyFollower",
     "Trajectory",
     "UnknownFrameError",
     "UnknownJointError",

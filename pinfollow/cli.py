@@ -240,7 +240,7 @@ def cmd_check(args: argparse.Namespace) -> int:
         f"  task       frame {s.task.frame!r} on axes {', '.join(s.task.axes)}; {len(s.targets)} target(s)"
     )
     print(f"  run        {s.n_steps} steps of {s.dt:g} s")
-    limits = getattr(s.follower, "limits", None)
+    limits = s.controller.limits
     if limits is not None:
         shown = ", ".join(
             f"{n} [{lo:g}, {hi:g}] at {v:g}/s"

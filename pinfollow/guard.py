@@ -1,8 +1,10 @@
-"""A safety layer around any follower: measurement checks, joint limits, conditioning.
+"""The safety stage around any follower: measurement checks, joint limits, conditioning.
 
-:class:`GuardedFollower` has the follower's real-time interface
-(``reset()``, ``step(q, xdot, dt, qdot=None)``, ``v_F``) and wraps another follower. At
-every tick it
+:class:`Guard` is a :class:`~pinfollow.controller.Controller` (``reset()``,
+``step(q, xdot, dt, qdot=None)``, ``v_F``, ``summary()``) that holds a follower and puts
+its command through the stage; it uses only what
+:class:`~pinfollow.followers.base.Follower` declares, so it guards any follower. At every
+tick it
 
 1. checks the measurements (:data:`FAULT_Q` … :data:`FAULT_COMMAND` below) and handles a
    faulty tick as documented in ``docs/safety.md``:
@@ -21,9 +23,9 @@ every tick it
    and raises :class:`~pinfollow.errors.MeasurementError` once more than
    ``max_consecutive_faults`` ticks in a row were faulty (then again at every call
    until :meth:`reset`). Wrong sizes are programming errors and raise at once;
-2. lets the wrapped follower compute its command from the valid measurements, with the
-   estimate's Euler step limited to ``α·dt ≤ 1`` (``v_F`` then stays between its last
-   value and ``ẋ``: a late tick cannot make eq. 6 line 3 overshoot);
+2. lets the follower compute its command from the valid measurements (the intent
+   filter limits its own Euler step to ``α·dt ≤ 1``, bare or guarded:
+   :func:`pinfollow.followers.intent_filter.estimate_step`);
 3. limits the command (:class:`~pinfollow.limits.JointLimits`): no follower coordinate
    exceeds its velocity limit, and none passes a position limit over the next tick of
    length ``h = max(dt₀, dt)``. With ``saturation="redistribute"`` (the default) the
@@ -41,26 +43,30 @@ every tick it
 
 The common tick (no fault, no saturation, ``q``/``ẋ`` float64 arrays of the right size,
 ``dt`` a float) runs in compiled kernels (:func:`pinfollow.kernels.guard_measure`, and
-for an :class:`~pinfollow.followers.IntentFilterFollower` with a compiled tick the whole
-guarded tick in :func:`pinfollow.kernels.guarded_intent_step`); anything else, and every
-tick without numba, takes the plain code, :meth:`GuardedFollower.step_reference`, which is
-the reference ``tests/test_guard_fast.py`` checks the compiled path against.
+for a follower that offers its compiled tick through the declared hook
+:meth:`~pinfollow.followers.base.Follower.fused_tick` the whole guarded tick in
+:func:`pinfollow.kernels.guarded_intent_step`); anything else, and every tick without
+numba, takes the plain code, :meth:`Guard.step_reference`, which is the reference
+``tests/test_guard_fast.py`` checks the compiled path against.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
 from . import kernels
+from .conditioning import DEFAULT_STALL_WINDOW
+from .controller import Controller
 from .errors import MeasurementError, PinfollowError
-from .followers import Follower, IntentFilterFollower
+from .followers.base import Follower
 from .inverse import smallest_eigenvalue
 from .kinematics import TaskKinematics
-from .limits import JointLimits
+from .limits import JointLimits, redistribute
 
 #: Fault bits of the ``fault`` column.
 FAULT_Q = 1  #: ``q`` not finite, or a follower joint outside its limits by more than the tolerance.
@@ -77,6 +83,10 @@ FAULT_NAMES = {
     FAULT_COMMAND: "command",
 }
 SATURATION_STRATEGIES = ("redistribute", "scale", "clamp")
+#: Default of ``max_consecutive_faults``: the first faulty measurement raises, as a bare
+#: follower's own check does; hardware loops that should ride out a dropped sample set it
+#: to a few ticks.
+DEFAULT_MAX_FAULTS = 0
 
 _F64 = np.dtype(np.float64)
 
@@ -109,13 +119,13 @@ class GuardSettings:
 
     nominal_dt: float
     max_dt_factor: float = 5.0
-    max_consecutive_faults: int = 0
+    max_consecutive_faults: int = DEFAULT_MAX_FAULTS
     range_tolerance: float = math.inf
     max_task_speed: float | None = None
     task_speed_factor: float = 2.0
     singular_threshold: float = 1e-3
     saturation: str = "redistribute"
-    stall_window: float = 2.0
+    stall_window: float = DEFAULT_STALL_WINDOW
 
     def __post_init__(self) -> None:
         if not (self.nominal_dt > 0 and math.isfinite(self.nominal_dt)):
@@ -156,20 +166,21 @@ class GuardSettings:
 
 @dataclass(frozen=True)
 class GuardPlan:
-    """Packed arrays of the guard's compiled tick (layout in :mod:`pinfollow.kernels`).
+    """Packed arrays of the guard's compiled tick (:func:`pinfollow.kernels.guard_layout`).
 
     Attributes:
-        gf: Floats: header (k·dt₀, dt₀, α, speed bound, speed factor, ε), W⁻¹, v̄ of the
+        gf: Floats: header (k·dt₀, dt₀, speed bound, speed factor, ε), W⁻¹, v̄ of the
             active joints, range and position bounds, v̄ of the follower, scratch.
-        gi: Ints: header (m, n, l, n − l, speed mode, limited), rows, cols, q indices.
-        settings: The settings the arrays were packed from.
-        limits: The limits they were packed from.
+        gi: Ints: header (m, n, l, n − l, speed mode, limited, field starts), rows, cols,
+            q indices.
+        floats: Layout of ``gf``.
+        ints: Layout of ``gi``.
     """
 
     gf: np.ndarray
     gi: np.ndarray
-    settings: GuardSettings
-    limits: JointLimits | None
+    floats: kernels.Layout
+    ints: kernels.Layout
 
 
 def _inverse_weights(weights: np.ndarray) -> np.ndarray:
@@ -182,11 +193,11 @@ def _inverse_weights(weights: np.ndarray) -> np.ndarray:
     return out
 
 
-class GuardedFollower(Follower):
+class Guard(Controller):
     """Any follower behind measurement checks, joint limits and conditioning records.
 
-    Attributes it does not define itself (``alpha``, ``inverse``, ``set_target``,
-    ``linear_map`` …) are those of the wrapped follower, for reading and for setting.
+    The safety stage of the module docstring, applied to the command of ``follower`` (by
+    composition: the guard holds the follower and calls what its contract declares).
 
     Args:
         follower: The follower to protect.
@@ -201,10 +212,12 @@ class GuardedFollower(Follower):
             takes :meth:`step_reference`), ``True`` or raise.
 
     Attributes:
-        inner: The wrapped follower.
+        follower: The follower it guards.
+        kinematics: The guard's own view of the chain (task position and ``J``).
         diagnostic_names: Names of the per-tick record (:attr:`last_record`).
-        last_record: The record of the last tick, in :attr:`diagnostic_names` order.
         counts: Ticks so far with each fault, with saturation, near-singular leader/task.
+        last_fault: What the last faulty tick got wrong (``""`` before any).
+        compiled: The compiled tick's arrays, or ``None`` (the plain path only).
     """
 
     def __init__(
@@ -216,8 +229,9 @@ class GuardedFollower(Follower):
         *,
         fast: bool | None = None,
     ):
-        if isinstance(follower, GuardedFollower):
-            raise PinfollowError("this follower is already guarded")
+        if isinstance(follower, Controller):
+            raise PinfollowError("this follower is already guarded (it is a controller)")
+        super().__init__(follower)
         part = follower.partition
         if limits is not None and limits.size != part.n_follower:
             raise PinfollowError(
@@ -228,24 +242,20 @@ class GuardedFollower(Follower):
                 f"guard: observed limits for {observed.size} coordinates, "
                 f"{part.n_active} joints are active"
             )
-        self.inner = follower
-        self.settings = settings
-        self.limits = limits
-        self.observed = observed
-        self._kin = TaskKinematics(follower.model, part, follower.task)
-        self._nq, self._nv, self._m = follower.model.nq, follower.model.nv, follower.task.dim
+        self._settings = settings
+        self._limits = limits
+        self._observed = observed
+        self.kinematics = TaskKinematics(follower.model, part, follower.task)
+        self._nq, self._m = follower.model.nq, follower.task.dim
         self._n_l, self._n_f = part.n_leader, part.n_follower
-        inverse = getattr(follower, "inverse", None)
-        weights = inverse.weights if inverse is not None else np.ones(part.n_active)
-        self._inv_w = _inverse_weights(weights)
+        self._inv_w = _inverse_weights(follower.weights)
         self._inv_w_L = self._inv_w[: self._n_l]
-        self._alpha = getattr(follower, "alpha", None)
         self._speeds = None
         if observed is not None and np.isfinite(observed.velocity).all():
             self._speeds = observed.velocity
         names = list(limits.names) if limits is not None else self._follower_names()
         self.sat_names = [f"sat.{n}" for n in names]
-        self.diagnostic_names: tuple[str, ...] = (
+        self.diagnostic_names = (
             "sigma_leader",
             "sigma_task",
             "damping",
@@ -253,21 +263,39 @@ class GuardedFollower(Follower):
             *self.sat_names,
             "sat.deficit",
         )
-        self.last_record = np.full(len(self.diagnostic_names), np.nan)
+        self._record = np.full(len(self.diagnostic_names), np.nan)
         self._zero = np.zeros(self._n_f)
-        self._u_shape = (self._n_f,)
-        self._plan = self._compiled_plan(fast)
-        # what the compiled tick reads; the last entry: the wrapped follower's compiled
-        # tick can run inside the guard's kernel
+        self.compiled = self._compiled_plan(fast)
+        # what the compiled tick reads, in one tuple: each Python call and attribute lookup
+        # is a sizeable part of a tick here. The last entry: the follower's own compiled
+        # tick (its declared hook), run inside the guard's kernel.
         self._tick_args = None
-        if self._plan is not None:
+        if self.compiled is not None:
             self._tick_args = (
-                self._plan, follower.model, self._kin.data, follower.task.frame_id,
-                (self._nq,), (self._m,), self.last_record,
-                type(follower) is IntentFilterFollower,
+                self.compiled, follower.model, self.kinematics.data, follower.task.frame_id,
+                (self._nq,), (self._m,), self._record, follower.fused_tick(),
             )  # fmt: skip
         self.reset()
-        self._sealed = True
+
+    @property
+    def settings(self) -> GuardSettings:
+        """Fault and saturation settings."""
+        return self._settings
+
+    @property
+    def limits(self) -> JointLimits | None:
+        """Limits of the follower's coordinates, or ``None``."""
+        return self._limits
+
+    @property
+    def observed(self) -> JointLimits | None:
+        """Limits of the active joints (the bound on ‖ẋ‖), or ``None``."""
+        return self._observed
+
+    @property
+    def last_record(self) -> np.ndarray:
+        """The record of the last tick, in :attr:`diagnostic_names` order."""
+        return self._record
 
     def _compiled_plan(self, fast: bool | None) -> GuardPlan | None:
         """The compiled tick's arrays, or ``None`` (every tick takes the plain path)."""
@@ -295,60 +323,51 @@ class GuardedFollower(Follower):
             mode, speed = kernels.SPEED_NONE, math.inf
         else:
             mode, speed, speeds = kernels.SPEED_DERIVED, math.inf, self._speeds
-        alpha = 0.0 if self._alpha is None else float(self._alpha)
-        header = [
-            s.max_dt_factor * s.nominal_dt, s.nominal_dt, alpha, speed,
-            s.task_speed_factor, s.singular_threshold,
-        ]  # fmt: skip
-        scratch = np.zeros(2 * n_f + self._m + 2 * self._m**2)  # lo, hi, v_F, JW⁻¹Jᵀ (2)
-        gf = np.concatenate(
-            [header, self._inv_w, speeds, lo_tol, hi_tol, lower_in, upper_in, vel, scratch]
-        ).astype(float)
-        part = self.inner.partition
-        ints = [self._m, n, self._n_l, n_f, mode, int(lim is not None)]
-        gi = np.concatenate([ints, self.inner.task.axis_index, part.active_idx, take]).astype(
-            np.int64
+        floats, ints = kernels.guard_layout(self._m, n, n_f)
+        part = self.follower.partition
+        gf, gi = kernels.pack_guard(
+            floats,
+            ints,
+            {
+                "limit_dt": s.max_dt_factor * s.nominal_dt,
+                "nominal_dt": s.nominal_dt,
+                "speed": speed,
+                "factor": s.task_speed_factor,
+                "singular": s.singular_threshold,
+                "inv_w": self._inv_w,
+                "speeds": speeds,
+                "lo_tol": lo_tol,
+                "hi_tol": hi_tol,
+                "lower_in": lower_in,
+                "upper_in": upper_in,
+                "vel": vel,
+            },
+            {
+                "m": self._m,
+                "n": n,
+                "nl": self._n_l,
+                "nf": n_f,
+                "speed_mode": mode,
+                "limited": int(lim is not None),
+                "rows": self.follower.task.axis_index,
+                "cols": part.active_idx,
+                "take": take,
+            },
         )
-        return GuardPlan(gf, gi, s, lim)
+        return GuardPlan(gf, gi, floats, ints)
 
     def _follower_names(self) -> list[str]:
-        model, out = self.inner.model, []
-        for name in self.inner.partition.follower_names:
+        model, out = self.follower.model, []
+        for name in self.follower.partition.follower_names:
             nv = model.joints[model.getJointId(name)].nv
             out += [name] if nv == 1 else [f"{name}.{i}" for i in range(nv)]
         return out
 
-    # -- delegation ---------------------------------------------------------------------
-
-    def __getattr__(self, name: str):
-        if name == "inner":  # not yet set (copying, unpickling)
-            raise AttributeError(name)
-        return getattr(self.inner, name)
-
-    def __setattr__(self, name: str, value) -> None:
-        # after construction, attributes the guard does not own are the wrapped follower's
-        if "_sealed" not in self.__dict__ or name in self.__dict__:
-            object.__setattr__(self, name, value)
-        else:
-            setattr(self.inner, name, value)
-
-    @property
-    def v_F(self) -> np.ndarray:  # noqa: D102 (the wrapped follower's estimate)
-        return self.inner.v_F
-
-    @v_F.setter
-    def v_F(self, value: np.ndarray) -> None:
-        self.inner.v_F = value
-
-    @property
-    def knows_target(self) -> bool:  # noqa: D102
-        return self.inner.knows_target
-
     # -- real-time interface ------------------------------------------------------------
 
     def reset(self) -> None:
-        """Reset the wrapped follower, the fault counter and the latch."""
-        self.inner.reset()
+        """Reset the follower, the fault counter and the latch."""
+        self.follower.reset()
         self._ticks = 0
         self._consecutive = 0
         self._latched: str | None = None
@@ -356,7 +375,7 @@ class GuardedFollower(Follower):
         self.counts = {name: 0 for name in (*FAULT_NAMES.values(), "saturated")}
         self.counts.update(near_singular_leader=0, near_singular_task=0)
 
-    def _vector(self, value, name: str, size: int) -> np.ndarray:
+    def _vector(self, value: Any, name: str, size: int) -> np.ndarray:
         try:
             arr = np.asarray(value, dtype=float)
         except (TypeError, ValueError):
@@ -367,13 +386,7 @@ class GuardedFollower(Follower):
             raise MeasurementError(f"{name} must be {size} numbers; got shape {arr.shape}")
         return arr
 
-    def check_measurement(self, q, xdot, dt) -> None:
-        """Raise :class:`MeasurementError` for measurements of the wrong size or type."""
-        self._vector(q, "q", self._nq)
-        if xdot is not None:
-            self._vector(xdot, "xdot", self._m)
-
-    def step(self, q, xdot, dt, qdot=None):  # noqa: D102 (see Follower and the module docstring)
+    def step(self, q, xdot, dt, qdot=None):  # noqa: D102 (see Controller and the module docstring)
         args = self._tick_args
         if (
             args is not None
@@ -382,30 +395,24 @@ class GuardedFollower(Follower):
             and type(xdot) is np.ndarray
             and isinstance(dt, float)
         ):
-            # the common tick, kept in this one function and reading one tuple: each Python
-            # call and attribute lookup is a sizeable part of a tick here
-            plan, model, data, frame_id, q_shape, x_shape, rec, fusable = args
+            # the common tick, kept in this one function and reading one tuple
+            plan, model, data, frame_id, q_shape, x_shape, rec, fused = args
             if not (
                 q.dtype is _F64
                 and xdot.dtype is _F64
                 and q.shape == q_shape
                 and xdot.shape == x_shape
-                and plan.settings is self.settings
-                and plan.limits is self.limits
             ):
                 return self.step_reference(q, xdot, dt, qdot)
             J6 = pin.computeFrameJacobian(model, data, q, frame_id, pin.LOCAL_WORLD_ALIGNED)
-            inner = self.inner
-            fused = inner._fast if fusable else None
-            if fused is not None and fused.hat_mode != kernels.HAT_GIVEN:
+            if fused is not None:
                 code = kernels.guarded_intent_step(
-                    J6, q, xdot, dt, plan.gf, plan.gi, rec, inner.v_F,
+                    J6, q, xdot, dt, plan.gf, plan.gi, rec, self.follower.v_F,
                     fused.fbuf, fused.ibuf, fused.out,
                 )  # fmt: skip
                 if code == kernels.GUARD_OK:
-                    state = self.__dict__  # past the delegating __setattr__
-                    state["_ticks"] += 1
-                    state["_consecutive"] = 0
+                    self._ticks += 1
+                    self._consecutive = 0
                     return fused.out.copy()
                 u = self._after_fused(fused, code, q, xdot, dt, qdot)
             else:
@@ -415,7 +422,13 @@ class GuardedFollower(Follower):
         return self.step_reference(q, xdot, dt, qdot)
 
     def _after_fused(
-        self, fused: kernels.TickPlan, code: int, q: np.ndarray, xdot: np.ndarray, dt: float, qdot
+        self,
+        fused: kernels.TickPlan,
+        code: int,
+        q: np.ndarray,
+        xdot: np.ndarray,
+        dt: float,
+        qdot: np.ndarray | None,
     ) -> np.ndarray | None:
         """The rest of a tick :func:`~pinfollow.kernels.guarded_intent_step` did not finish.
 
@@ -424,7 +437,7 @@ class GuardedFollower(Follower):
             it), else the command, with a saturated or non-finite one handled by
             :meth:`_finish` as in :meth:`step_reference`.
         """
-        rec = self.last_record
+        rec = self._record
         status = code & kernels.GUARD_STATUS
         if status == kernels.GUARD_SLOW:
             return None
@@ -438,25 +451,26 @@ class GuardedFollower(Follower):
         return self._finish(q, None, u, dt, 0, rec)
 
     def _step_separate(
-        self, plan: GuardPlan, J6: np.ndarray, q: np.ndarray, xdot: np.ndarray, dt: float, qdot
+        self,
+        plan: GuardPlan,
+        J6: np.ndarray,
+        q: np.ndarray,
+        xdot: np.ndarray,
+        dt: float,
+        qdot: np.ndarray | None,
     ) -> np.ndarray | None:
-        """The guard's kernel around the wrapped follower's own step (no fused tick).
+        """The guard's kernel around the follower's own step (no fused tick).
 
         Returns:
             ``None`` for a faulty tick (nothing changed), else the command.
         """
-        rec = self.last_record
+        rec = self._record
         code = kernels.guard_measure(J6, q, xdot, dt, plan.gf, plan.gi, rec)
         if code & kernels.GUARD_STATUS:
             return None
         self._good_tick(code)
         u = self._inner_step(q, xdot, dt, qdot, rec)
-        if (
-            type(u) is np.ndarray
-            and u.dtype is _F64
-            and u.shape == self._u_shape
-            and kernels.guard_command(u, plan.gf, plan.gi) == kernels.GUARD_OK
-        ):
+        if kernels.guard_command(u, plan.gf, plan.gi) == kernels.GUARD_OK:
             return u
         return self._finish(q, None, u, dt, 0, rec)
 
@@ -466,11 +480,12 @@ class GuardedFollower(Follower):
             self.counts["near_singular_leader"] += 1
         if code & kernels.GUARD_NEAR_TASK:
             self.counts["near_singular_task"] += 1
-        state = self.__dict__  # past the delegating __setattr__
-        state["_ticks"] += 1
-        state["_consecutive"] = 0
+        self._ticks += 1
+        self._consecutive = 0
 
-    def step_reference(self, q, xdot, dt, qdot=None) -> np.ndarray:
+    def step_reference(
+        self, q: Any, xdot: Any, dt: Any, qdot: np.ndarray | None = None
+    ) -> np.ndarray:
         """:meth:`step` in plain Python and NumPy: the reference of the compiled path.
 
         Handles every tick: faults, saturation, inputs of any type.
@@ -481,7 +496,7 @@ class GuardedFollower(Follower):
         if xdot is not None:
             xdot = self._vector(xdot, "xdot", self._m)
         faults, why = 0, []
-        rec = self.last_record
+        rec = self._record
         rec[:] = 0.0
         rec[0:3] = np.nan
 
@@ -521,9 +536,9 @@ class GuardedFollower(Follower):
 
         J = None
         if q_ok:
-            _, J = self._kin.evaluate(q)
+            _, J = self.kinematics.evaluate(q)
             self._conditioning(J, rec)
-            if xdot_ok:
+            if xdot_ok and xdot is not None:
                 bound = self._task_speed_bound(J)
                 speed = math.sqrt(float(xdot @ xdot))
                 if speed > bound:
@@ -540,20 +555,27 @@ class GuardedFollower(Follower):
 
         if not (q_ok and dt_ok) or J is None:
             return self._zero.copy()
-        u = self._inner_step(q, xdot if xdot_ok else None, dt, qdot, rec)
+        u = self._inner_step(q, xdot if xdot_ok else None, float(dt), qdot, rec)
         return self._finish(q, J, u, dt, faults, rec)
 
     # -- parts --------------------------------------------------------------------------
 
     def _inner_step(
-        self, q: np.ndarray, xdot: np.ndarray | None, dt: float, qdot, rec: np.ndarray
+        self,
+        q: np.ndarray,
+        xdot: np.ndarray | None,
+        dt: float,
+        qdot: np.ndarray | None,
+        rec: np.ndarray,
     ) -> np.ndarray:
-        """The wrapped follower's command, with ``α·dt`` capped at 1; records λ²."""
-        dt_in = float(dt)
-        if self._alpha is not None and dt_in * self._alpha > 1.0:
-            dt_in = 1.0 / self._alpha
-        u = self.inner.step(q, xdot, dt_in, qdot)
-        rec[2] = float(getattr(self.inner, "last_damping", 0.0))
+        """The follower's command (of its size, else an error); records λ²."""
+        if self._uses_qdot:
+            u = self.follower.step(q, xdot, dt, qdot)
+        else:
+            u = self.follower.step(q, xdot, dt)
+        if not (type(u) is np.ndarray and u.dtype is _F64 and u.shape == self._u_shape):
+            u = self.command_of(u)
+        rec[2] = float(self.follower.last_damping)
         return u
 
     def _finish(
@@ -570,11 +592,12 @@ class GuardedFollower(Follower):
             rec[3] = faults | FAULT_COMMAND
             self._fault(FAULT_COMMAND, [f"the follower's command is not finite: {u.tolist()}"])
             return self._zero.copy()
-        if self.limits is None:
+        limits = self.limits
+        if limits is None:
             return u
         if J is None:
-            _, J = self._kin.evaluate(q)
-        return self._limit(q, J, u, max(self.settings.nominal_dt, float(dt)), rec)
+            _, J = self.kinematics.evaluate(q)
+        return self._limit(limits, q, J, u, max(self.settings.nominal_dt, float(dt)), rec)
 
     def _fault(self, faults: int, why: list[str]) -> None:
         self._consecutive += 1
@@ -610,9 +633,15 @@ class GuardedFollower(Follower):
         return self.settings.task_speed_factor * reach + 1e-3
 
     def _limit(
-        self, q: np.ndarray, J: np.ndarray, u: np.ndarray, horizon: float, rec: np.ndarray
+        self,
+        limits: JointLimits,
+        q: np.ndarray,
+        J: np.ndarray,
+        u: np.ndarray,
+        horizon: float,
+        rec: np.ndarray,
     ) -> np.ndarray:
-        lo, hi = self.limits.velocity_bounds(q, horizon)
+        lo, hi = limits.velocity_bounds(q, horizon)
         over = (u < lo) | (u > hi)
         if not over.any():
             return u
@@ -628,8 +657,12 @@ class GuardedFollower(Follower):
         elif strategy == "clamp":
             out = np.clip(u, lo, hi)
             held = over
-        else:
-            out, held = self._redistribute(q, J, u, lo, hi)
+        else:  # redistribute: eq. 4 again with the coordinates at a bound held there
+            cur, held = redistribute(
+                u, lo, hi, lambda idx, values: self.follower.command_holding(q, J, idx, values)
+            )
+            out = np.clip(cur, lo, hi)
+            held = held | (out != cur)
         self.counts["saturated"] += 1
         n0 = 4
         rec[n0 : n0 + self._n_f] = held
@@ -637,31 +670,14 @@ class GuardedFollower(Follower):
         rec[n0 + self._n_f] = float(np.linalg.norm(JF @ (out - desired)))
         return out
 
-    def _redistribute(
-        self, q: np.ndarray, J: np.ndarray, u: np.ndarray, lo: np.ndarray, hi: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Hold the coordinates that exceed at their bound; re-solve eq. 4 for the others."""
-        held = np.zeros(self._n_f, dtype=bool)
-        values = np.zeros(self._n_f)
-        cur = u
-        for _ in range(self._n_f):
-            over = ((cur < lo) | (cur > hi)) & ~held
-            if not over.any():
-                break
-            values[over] = np.clip(cur[over], lo[over], hi[over])
-            held |= over
-            if held.all():
-                cur = np.where(held, values, cur)
-                break
-            idx = np.flatnonzero(held)
-            new = self.inner.command_holding(q, J, idx, values[idx])
-            if new is None or not np.all(np.isfinite(new)):
-                cur = np.where(held, values, cur)
-                break
-            cur = new
-        out = np.clip(cur, lo, hi)
-        return out, held | (out != cur)
-
     def summary(self) -> dict[str, int]:
         """Ticks with each fault, with saturation, and near-singular leader or task so far."""
         return {"ticks": self._ticks, **self.counts}
+
+    def run_info(self) -> dict[str, object]:
+        """The singular threshold and stall window of the run's metrics, and :meth:`summary`."""
+        return {
+            "singular_threshold": self.settings.singular_threshold,
+            "stall_window": self.settings.stall_window,
+            "guard": self.summary(),
+        }

@@ -23,6 +23,7 @@ away from singularities the null space is exact (``J N = 0``).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -137,6 +138,8 @@ class WeightedInverse:
         #: λ² used in the last call (0 when undamped) and σ of the last call.
         self.last_damping = 0.0
         self.last_sigma = math.inf
+        # this inverse with some columns held (infinite weight), by held columns
+        self._holding: dict[tuple[int, ...], WeightedInverse] = {}
 
     def _reduced(self, J: np.ndarray) -> np.ndarray:
         return J if self.all_moving else J[:, self.moving]
@@ -162,6 +165,39 @@ class WeightedInverse:
             return out_m
         out = np.zeros(self.n)
         out[self.moving] = out_m
+        return out
+
+    def solve_holding(
+        self,
+        J: np.ndarray,
+        v: np.ndarray,
+        qdot_hat: np.ndarray | None,
+        held: np.ndarray | Sequence[int],
+        held_velocity: np.ndarray,
+    ) -> np.ndarray:
+        """Eq. 4 with some columns held at given velocities, shape (n,).
+
+        The held columns get an infinite weight and their fixed motion moves to the
+        right-hand side, ``J_free q̇_free = v − J_held q̇_held``, so the free columns take
+        over what they can; the held entries of the result are ``held_velocity``. The
+        inverse of each set of held columns is built once.
+
+        Args:
+            J: Task Jacobian over the weighted columns (m × n).
+            v: Desired task velocity (m,).
+            qdot_hat: Preferred joint velocity (n,), or ``None`` for zero.
+            held: Indices of the held columns (0 … n − 1).
+            held_velocity: Their velocities (len(held),).
+        """
+        cols = np.asarray(held, dtype=np.intp)
+        key = tuple(int(c) for c in cols)
+        frozen = self._holding.get(key)
+        if frozen is None:
+            w = self.weights.copy()
+            w[cols] = np.inf
+            frozen = self._holding[key] = WeightedInverse(w, self.damping)
+        out = frozen.solve(J, v - J[:, cols] @ held_velocity, qdot_hat)
+        out[cols] = held_velocity
         return out
 
     def _delta(self, Jm: np.ndarray, r: np.ndarray) -> np.ndarray:

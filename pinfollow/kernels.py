@@ -9,24 +9,31 @@ code of :mod:`pinfollow.inverse` and :mod:`pinfollow.followers` in one compiled 
 * :func:`intent_filter_step` — eq. 6 lines 2–3 of one tick: the estimate update, the
   posture velocity and :func:`solve_task`, keeping the follower's rows;
 * :func:`guard_measure`, :func:`guard_command` and :func:`guarded_intent_step` — the
-  common tick of :class:`~pinfollow.guard.GuardedFollower` (measurement checks,
+  common tick of the safety stage :class:`~pinfollow.guard.Guard` (measurement checks,
   conditioning, ẋ speed bound, limit bounds), alone or around the intent filter's tick.
+
+A kernel takes its arrays packed into one float and one int buffer (numba's dispatch cost
+grows with the number of arguments). Where each field lies is written once, in a
+:class:`Layout` of named fields built with the plan (:func:`tick_layout`,
+:func:`guard_layout`): the int buffer's header holds every array field's start, so the
+kernels read ``fbuf[ibuf[I_INV_W] : ...]`` and no offset is computed by hand.
 
 The plain code is the reference; ``tests/test_kernels.py`` (``tests/test_guard_fast.py``
 for the guard) checks that both give the same numbers to 1e-12.
 Set ``PINFOLLOW_NO_JIT=1`` to switch the kernels off.
+
+This module depends on NumPy (and numba) only: its callers hand it plain arrays.
 """
 
 from __future__ import annotations
 
 import math
 import os
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
-
-from .inverse import WeightedInverse
-from .posture import Posture
 
 try:  # without numba (or with PINFOLLOW_NO_JIT=1) the plain NumPy path runs
     if os.environ.get("PINFOLLOW_NO_JIT"):
@@ -163,16 +170,118 @@ def solve_task(
     return OK
 
 
-# Layout of the packed arguments of the tick kernels (one float and one int array, so that
-# a call passes few arguments: numba's dispatch cost grows with their number).
-F_ALPHA, F_SYNERGY, F_THRESHOLD, F_MAX_DAMPING, F_SIGMA, F_LAMBDA2 = range(6)
-F_HEADER = 6  # then q_ref (n), gains (n), inv_w (n), hat (n)
-I_M, I_N, I_HAT_MODE, I_NSEL = range(4)
-I_HEADER = 4  # then rows (m), cols (n), sel (nsel)
+# -- buffer layouts --------------------------------------------------------------------------
+
+
+class Layout:
+    """Named fields packed one after the other into one flat buffer.
+
+    Header fields (size 1) come first, in the order given, so that their positions are
+    constants the kernels can use; array fields follow. Built once per plan.
+
+    Args:
+        fields: ``(name, size)`` pairs, in buffer order.
+    """
+
+    def __init__(self, fields: Sequence[tuple[str, int]]):
+        self.names: tuple[str, ...] = tuple(name for name, _ in fields)
+        if len(set(self.names)) != len(self.names):
+            raise ValueError(f"layout: a field name is repeated in {self.names}")
+        self._start: dict[str, int] = {}
+        self._size: dict[str, int] = {}
+        at = 0
+        for name, size in fields:
+            if size < 0:
+                raise ValueError(f"layout: field {name!r} has a negative size {size}")
+            self._start[name], self._size[name] = at, int(size)
+            at += int(size)
+        self.total = at
+
+    def start(self, name: str) -> int:
+        """Index of the field's first entry."""
+        return self._start[name]
+
+    def size(self, name: str) -> int:
+        """Number of entries of the field."""
+        return self._size[name]
+
+    def slice(self, name: str) -> slice:
+        """The field's entries as a slice of the buffer."""
+        s = self._start[name]
+        return slice(s, s + self._size[name])
+
+    def pack(self, values: Mapping[str, Any], dtype: Any) -> np.ndarray:
+        """A buffer holding ``values`` by field name (fields not given: zero).
+
+        Raises:
+            ValueError: An unknown field, or a value of the wrong size.
+        """
+        buf = np.zeros(self.total, dtype=dtype)
+        for name, value in values.items():
+            if name not in self._start:
+                raise ValueError(f"layout: no field {name!r}; fields: {', '.join(self.names)}")
+            arr = np.asarray(value, dtype=dtype).reshape(-1)
+            if arr.size != self._size[name]:
+                raise ValueError(
+                    f"layout: field {name!r} has {self._size[name]} entries, got {arr.size}"
+                )
+            buf[self.slice(name)] = arr
+        return buf
+
+
+def _header(names: Sequence[str]) -> dict[str, int]:
+    """Positions of header fields (each of size 1), in order."""
+    return {name: i for i, name in enumerate(names)}
+
+
+def _packed(
+    floats: Layout,
+    ints: Layout,
+    float_values: Mapping[str, Any],
+    int_values: Mapping[str, Any],
+    arrays: Sequence[str],
+) -> tuple[np.ndarray, np.ndarray]:
+    """Both buffers of a plan; the int header's ``@field`` entries get each array's start."""
+    starts = {}
+    for name in arrays:
+        layout = floats if name in floats.names else ints
+        starts[f"@{name}"] = layout.start(name)
+    return floats.pack(float_values, np.float64), ints.pack({**int_values, **starts}, np.int64)
+
+
+# The agent tick (task_step, intent_filter_step, reach_step).
+#: Header of the float buffer: α, synergy flag, ε, λ²_max, then σ and λ² of the last call.
+TICK_FLOAT_HEADER = ("alpha", "synergy", "threshold", "max_damping", "sigma", "lambda2")
+#: Array fields of the float buffer (n each): q̂, K, W⁻¹ and the q̂̇ scratch, over the active columns.
+TICK_FLOAT_ARRAYS = ("q_ref", "gains", "inv_w", "hat")
+#: Array fields of the int buffer: task rows (m), active columns (n), output positions (nsel).
+TICK_INT_ARRAYS = ("rows", "cols", "sel")
+#: Header of the int buffer: sizes, the posture mode, then the start of every array field.
+TICK_INT_HEADER = (
+    "m",
+    "n",
+    "hat_mode",
+    "nsel",
+    *(f"@{a}" for a in TICK_FLOAT_ARRAYS + TICK_INT_ARRAYS),
+)
+_TF, _TI = _header(TICK_FLOAT_HEADER), _header(TICK_INT_HEADER)
+F_ALPHA, F_SYNERGY, F_THRESHOLD = _TF["alpha"], _TF["synergy"], _TF["threshold"]
+F_MAX_DAMPING, F_SIGMA, F_LAMBDA2 = _TF["max_damping"], _TF["sigma"], _TF["lambda2"]
+I_M, I_N, I_HAT_MODE, I_NSEL = _TI["m"], _TI["n"], _TI["hat_mode"], _TI["nsel"]
+I_Q_REF, I_GAINS, I_INV_W, I_HAT = _TI["@q_ref"], _TI["@gains"], _TI["@inv_w"], _TI["@hat"]
+I_ROWS, I_COLS, I_SEL = _TI["@rows"], _TI["@cols"], _TI["@sel"]
 
 #: hat_mode values: no posture term; q̂̇ = −K (q − q̂) computed in the kernel (revolute and
 #: prismatic joints only, whose configuration and tangent indices agree); q̂̇ given.
 HAT_NONE, HAT_EUCLIDEAN, HAT_GIVEN = 0, 1, 2
+
+
+def tick_layout(m: int, n: int, nsel: int) -> tuple[Layout, Layout]:
+    """The float and int buffer layouts of an agent's tick (m task rows, n columns)."""
+    floats = Layout([*((h, 1) for h in TICK_FLOAT_HEADER), *((a, n) for a in TICK_FLOAT_ARRAYS)])
+    sizes = {"rows": m, "cols": n, "sel": nsel}
+    ints = Layout([*((h, 1) for h in TICK_INT_HEADER), *((a, sizes[a]) for a in TICK_INT_ARRAYS)])
+    return floats, ints
 
 
 @dataclass
@@ -180,11 +289,13 @@ class TickPlan:
     """Packed arrays of one agent's compiled tick.
 
     Attributes:
-        fbuf: Floats: header (α, synergy flag, ε, λ²_max, σ, λ²), q̂, K, W⁻¹, q̂̇ scratch.
-        ibuf: Ints: header (m, n, hat_mode, nsel), rows, cols, sel.
+        fbuf: Floats, laid out by ``floats`` (:data:`TICK_FLOAT_HEADER`, then q̂, K, W⁻¹, q̂̇).
+        ibuf: Ints, laid out by ``ints`` (:data:`TICK_INT_HEADER`, then rows, cols, sel).
         hat_mode: How q̂̇ is obtained (HAT_NONE, HAT_EUCLIDEAN, HAT_GIVEN).
         out: Output buffer (nsel,).
         zeros_m: A zero task vector (m,).
+        floats: Layout of ``fbuf``.
+        ints: Layout of ``ibuf``.
     """
 
     fbuf: np.ndarray
@@ -192,6 +303,8 @@ class TickPlan:
     hat_mode: int
     out: np.ndarray
     zeros_m: np.ndarray
+    floats: Layout
+    ints: Layout
 
     @property
     def sigma(self) -> float:
@@ -205,56 +318,67 @@ class TickPlan:
 
     def set_hat(self, hat: np.ndarray) -> None:
         """Give q̂̇ (HAT_GIVEN mode), over the active columns."""
-        n = int(self.ibuf[I_N])
-        h0 = F_HEADER + 3 * n
-        self.fbuf[h0 : h0 + n] = hat
+        self.fbuf[self.floats.slice("hat")] = hat
 
 
 def make_plan(
-    inverse: WeightedInverse,
+    inv_w: np.ndarray,
+    threshold: float,
+    max_damping: float,
     rows: np.ndarray,
     cols: np.ndarray,
     sel: np.ndarray,
-    posture: Posture | None,
     *,
+    hat_mode: int = HAT_NONE,
+    q_ref: np.ndarray | None = None,
+    gains: np.ndarray | None = None,
     alpha: float = 0.0,
     use_synergy: bool = False,
 ) -> TickPlan | None:
-    """The compiled tick's plan for an agent, or ``None`` where the kernels do not apply.
-
-    They apply when numba is installed, the weights are positive and finite (zero and
-    infinite weights take the KKT path of :class:`~pinfollow.inverse.WeightedInverse`)
-    and m ≤ 3.
+    """The compiled tick's plan for an agent, or ``None`` without numba or for m > 3.
 
     Args:
-        inverse: The agent's weighted inverse (weights over ``cols``, damping).
+        inv_w: W⁻¹ over the active columns (n,), positive and finite.
+        threshold: ε of the damping.
+        max_damping: λ²_max of the damping.
         rows: Task rows of the 6 × nv frame Jacobian (m,).
         cols: Tangent indices of the active joints (n,).
         sel: Positions in ``0..n-1`` of the velocities the agent outputs.
-        posture: The posture term, or ``None`` for none.
-        alpha: α of the intent filter (followers).
+        hat_mode: How the posture velocity q̂̇ is obtained (HAT_NONE, HAT_EUCLIDEAN, HAT_GIVEN).
+        q_ref: q̂ over the active columns (HAT_EUCLIDEAN).
+        gains: K over the active columns (HAT_EUCLIDEAN, HAT_GIVEN: unused).
+        alpha: α of the intent filter (followers) [1/s].
         use_synergy: Whether the estimate is updated (followers).
     """
-    if not AVAILABLE or inverse.zero or not inverse.all_moving or rows.size > 3:
+    if not AVAILABLE or rows.size > 3:
         return None
-    if posture is None:
-        hat_mode = HAT_NONE
-    elif posture._vector_space:
-        hat_mode = HAT_EUCLIDEAN
-    else:
-        hat_mode = HAT_GIVEN
-    n = cols.size
-    q_ref = (
-        posture.reference[cols]
-        if posture is not None and hat_mode == HAT_EUCLIDEAN
-        else np.zeros(n)
+    m, n, nsel = rows.size, cols.size, sel.size
+    floats, ints = tick_layout(m, n, nsel)
+    zeros = np.zeros(n)
+    fbuf, ibuf = _packed(
+        floats,
+        ints,
+        {
+            "alpha": alpha,
+            "synergy": float(use_synergy),
+            "threshold": threshold,
+            "max_damping": max_damping,
+            "q_ref": zeros if q_ref is None else q_ref,
+            "gains": zeros if gains is None else gains,
+            "inv_w": inv_w,
+        },
+        {
+            "m": m,
+            "n": n,
+            "hat_mode": hat_mode,
+            "nsel": nsel,
+            "rows": rows,
+            "cols": cols,
+            "sel": sel,
+        },
+        TICK_FLOAT_ARRAYS + TICK_INT_ARRAYS,
     )
-    gains = posture.gains[cols] if posture is not None else np.zeros(n)
-    d = inverse.damping
-    header = [alpha, float(use_synergy), d.threshold, d.max_damping, 0.0, 0.0]
-    fbuf = np.concatenate([header, q_ref, gains, 1.0 / inverse.weights, np.zeros(n)])
-    ibuf = np.concatenate([[rows.size, n, hat_mode, sel.size], rows, cols, sel]).astype(np.int64)
-    return TickPlan(fbuf, ibuf, hat_mode, np.zeros(sel.size), np.zeros(rows.size))
+    return TickPlan(fbuf, ibuf, hat_mode, np.zeros(nsel), np.zeros(m), floats, ints)
 
 
 @njit(cache=True)
@@ -262,13 +386,13 @@ def task_step(J6: np.ndarray, q: np.ndarray, v: np.ndarray, fbuf: np.ndarray, ib
               out: np.ndarray) -> int:  # fmt: skip
     """Eq. 4 for one agent: ``out = [J# v + N q̂̇]_sel`` at ``q`` (packed arguments)."""
     m, n, hat_mode, nsel = ibuf[I_M], ibuf[I_N], ibuf[I_HAT_MODE], ibuf[I_NSEL]
-    rows = ibuf[I_HEADER : I_HEADER + m]
-    cols = ibuf[I_HEADER + m : I_HEADER + m + n]
-    sel = ibuf[I_HEADER + m + n : I_HEADER + m + n + nsel]
-    q_ref = fbuf[F_HEADER : F_HEADER + n]
-    gains = fbuf[F_HEADER + n : F_HEADER + 2 * n]
-    inv_w = fbuf[F_HEADER + 2 * n : F_HEADER + 3 * n]
-    hat = fbuf[F_HEADER + 3 * n : F_HEADER + 4 * n]
+    rows = ibuf[ibuf[I_ROWS] : ibuf[I_ROWS] + m]
+    cols = ibuf[ibuf[I_COLS] : ibuf[I_COLS] + n]
+    sel = ibuf[ibuf[I_SEL] : ibuf[I_SEL] + nsel]
+    q_ref = fbuf[ibuf[I_Q_REF] : ibuf[I_Q_REF] + n]
+    gains = fbuf[ibuf[I_GAINS] : ibuf[I_GAINS] + n]
+    inv_w = fbuf[ibuf[I_INV_W] : ibuf[I_INV_W] + n]
+    hat = fbuf[ibuf[I_HAT] : ibuf[I_HAT] + n]
     if hat_mode == HAT_NONE:
         for j in range(n):
             hat[j] = 0.0
@@ -287,24 +411,28 @@ def intent_filter_step(J6: np.ndarray, q: np.ndarray, xdot: np.ndarray, observed
                        out: np.ndarray) -> int:  # fmt: skip
     """One tick of the intent-filter follower (eq. 6 lines 2–3), in place.
 
-    Checks the measurements, updates ``v_F ← v_F − dt·α·(v_F − ẋ)`` when ``observed``,
-    then :func:`task_step` with ``v = v_F``.
+    Checks the measurements (``q`` and ``ẋ`` finite, ``0 < dt < inf``), updates
+    ``v_F ← v_F − a·(v_F − ẋ)`` with ``a = min(α·dt, 1)`` when ``observed`` (the explicit
+    Euler step of eq. 6 line 3, kept a convex average: it is unstable for α·dt > 2), then
+    :func:`task_step` with ``v = v_F``.
 
     Returns:
         ``OK``, ``SINGULAR`` (caller falls back) or ``BAD_MEASUREMENT`` (non-finite input,
         nothing updated).
     """
+    if not (dt > 0.0 and math.isfinite(dt)):
+        return BAD_MEASUREMENT
     for i in range(q.size):
         if not math.isfinite(q[i]):
             return BAD_MEASUREMENT
     if observed:
-        if not (dt > 0.0 and math.isfinite(dt)):
-            return BAD_MEASUREMENT
         for i in range(xdot.size):
             if not math.isfinite(xdot[i]):
                 return BAD_MEASUREMENT
         if fbuf[F_SYNERGY] != 0.0:
             gain = dt * fbuf[F_ALPHA]
+            if gain > 1.0:
+                gain = 1.0
             for i in range(v_F.size):
                 v_F[i] = v_F[i] - gain * (v_F[i] - xdot[i])
     return task_step(J6, q, v_F, fbuf, ibuf, out)
@@ -315,28 +443,80 @@ def reach_step(J6: np.ndarray, position: np.ndarray, q: np.ndarray, x_d: np.ndar
                v: np.ndarray, fbuf: np.ndarray, ibuf: np.ndarray, out: np.ndarray) -> int:  # fmt: skip
     """An agent that knows the task: ``v = −γ (x − x_d)`` (eq. 2), then :func:`task_step`.
 
-    ``position`` is the frame's world position (3,); ``v`` receives ``v_L`` (m,).
+    ``position`` is the frame's world position (3,); ``v`` receives ``v_L`` (m,). The
+    compiled twin of :func:`pinfollow.task.task_velocity`.
     """
     m = ibuf[I_M]
+    rows = ibuf[ibuf[I_ROWS] : ibuf[I_ROWS] + m]
     for i in range(m):
-        v[i] = -gain * (position[ibuf[I_HEADER + i]] - x_d[i])
+        v[i] = -gain * (position[rows[i]] - x_d[i])
     return task_step(J6, q, v, fbuf, ibuf, out)
 
 
 # -- the guard's tick (pinfollow.guard) -----------------------------------------------------
 
-# Layout of the guard's packed arguments. Floats: header, then W⁻¹ (n), v̄ of the active
-# joints (n), the range-check bounds q_min − tol and q_max + tol (n_f each), the limits
-# moved in by the margin (n_f each), v̄ of the follower (n_f), the bounds lo and hi written
-# per tick (n_f each), a copy of v_F (m) to undo a tick the caller redoes, and room for
-# J_L W_L⁻¹ J_Lᵀ and J W⁻¹ Jᵀ (m² each; no allocation per tick).
-G_LIMIT_DT, G_NOMINAL_DT, G_ALPHA, G_SPEED, G_FACTOR, G_SINGULAR = range(6)
-G_HEADER = 6
-GI_M, GI_N, GI_NL, GI_NF, GI_SPEED_MODE, GI_LIMITED = range(6)
-GI_HEADER = 6  # then rows (m), cols (n), q index of each follower coordinate (n_f)
+#: Header of the guard's float buffer: k·dt₀, dt₀, the given speed bound, the speed
+#: factor, the singular threshold.
+GUARD_FLOAT_HEADER = ("limit_dt", "nominal_dt", "speed", "factor", "singular")
+#: Array fields of the guard's float buffer: W⁻¹ and v̄ of the active joints (n each);
+#: the range-check bounds q_min − tol, q_max + tol, the limits moved in by the margin
+#: and v̄ of the follower (n_f each); the bounds lo and hi written per tick (n_f each);
+#: a copy of v_F (m) to undo a tick the caller redoes; room for J_L W_L⁻¹ J_Lᵀ and
+#: J W⁻¹ Jᵀ (m² each; no allocation per tick).
+GUARD_FLOAT_ARRAYS = (
+    "inv_w", "speeds", "lo_tol", "hi_tol", "lower_in", "upper_in", "vel", "lo", "hi",
+    "saved", "A_L", "A",
+)  # fmt: skip
+#: Array fields of the guard's int buffer: task rows (m), active columns (n), the q index
+#: of each follower coordinate (n_f).
+GUARD_INT_ARRAYS = ("rows", "cols", "take")
+#: Header of the guard's int buffer: sizes, the speed mode, whether limits apply, then the
+#: start of every array field.
+GUARD_INT_HEADER = (
+    "m", "n", "nl", "nf", "speed_mode", "limited",
+    *(f"@{a}" for a in GUARD_FLOAT_ARRAYS + GUARD_INT_ARRAYS),
+)  # fmt: skip
+_GF, _GI = _header(GUARD_FLOAT_HEADER), _header(GUARD_INT_HEADER)
+G_LIMIT_DT, G_NOMINAL_DT, G_SPEED = _GF["limit_dt"], _GF["nominal_dt"], _GF["speed"]
+G_FACTOR, G_SINGULAR = _GF["factor"], _GF["singular"]
+GI_M, GI_N, GI_NL, GI_NF = _GI["m"], _GI["n"], _GI["nl"], _GI["nf"]
+GI_SPEED_MODE, GI_LIMITED = _GI["speed_mode"], _GI["limited"]
+GI_INV_W, GI_SPEEDS, GI_LO_TOL, GI_HI_TOL = (
+    _GI["@inv_w"],
+    _GI["@speeds"],
+    _GI["@lo_tol"],
+    _GI["@hi_tol"],
+)
+GI_LOWER_IN, GI_UPPER_IN, GI_VEL = _GI["@lower_in"], _GI["@upper_in"], _GI["@vel"]
+GI_LO, GI_HI, GI_SAVED, GI_A_L, GI_A = _GI["@lo"], _GI["@hi"], _GI["@saved"], _GI["@A_L"], _GI["@A"]
+GI_ROWS, GI_COLS, GI_TAKE = _GI["@rows"], _GI["@cols"], _GI["@take"]
 
 #: How the guard bounds ‖ẋ‖: a given speed, no bound, or factor · Σᵢ ‖Jᵢ‖ v̄ᵢ + 1e-3.
 SPEED_GIVEN, SPEED_NONE, SPEED_DERIVED = 0, 1, 2
+
+
+def guard_layout(m: int, n: int, n_f: int) -> tuple[Layout, Layout]:
+    """The float and int buffer layouts of the guard's tick."""
+    fsizes = {"inv_w": n, "speeds": n, "saved": m, "A_L": m * m, "A": m * m}
+    floats = Layout(
+        [
+            *((h, 1) for h in GUARD_FLOAT_HEADER),
+            *((a, fsizes.get(a, n_f)) for a in GUARD_FLOAT_ARRAYS),
+        ]
+    )
+    isizes = {"rows": m, "cols": n, "take": n_f}
+    ints = Layout(
+        [*((h, 1) for h in GUARD_INT_HEADER), *((a, isizes[a]) for a in GUARD_INT_ARRAYS)]
+    )
+    return floats, ints
+
+
+def pack_guard(
+    floats: Layout, ints: Layout, float_values: Mapping[str, Any], int_values: Mapping[str, Any]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The guard's two buffers (``@field`` header entries filled in)."""
+    return _packed(floats, ints, float_values, int_values, GUARD_FLOAT_ARRAYS + GUARD_INT_ARRAYS)
+
 
 #: Results of the guard kernels (low 3 bits) and flags (near-singular leader, task).
 GUARD_OK = 0
@@ -363,16 +543,18 @@ def guard_measure(J6: np.ndarray, q: np.ndarray, xdot: np.ndarray, dt: float, gf
         ``GUARD_OK`` (with the near-singular flags), or ``GUARD_SLOW`` when anything is off.
     """
     m, n, n_l, n_f = gi[GI_M], gi[GI_N], gi[GI_NL], gi[GI_NF]
-    rows = gi[GI_HEADER : GI_HEADER + m]
-    cols = gi[GI_HEADER + m : GI_HEADER + m + n]
-    take = gi[GI_HEADER + m + n : GI_HEADER + m + n + n_f]
-    inv_w = gf[G_HEADER : G_HEADER + n]
-    speeds = gf[G_HEADER + n : G_HEADER + 2 * n]
-    f0 = G_HEADER + 2 * n
-    lo_tol, hi_tol = gf[f0 : f0 + n_f], gf[f0 + n_f : f0 + 2 * n_f]
-    lower_in, upper_in = gf[f0 + 2 * n_f : f0 + 3 * n_f], gf[f0 + 3 * n_f : f0 + 4 * n_f]
-    vel = gf[f0 + 4 * n_f : f0 + 5 * n_f]
-    lo, hi = gf[f0 + 5 * n_f : f0 + 6 * n_f], gf[f0 + 6 * n_f : f0 + 7 * n_f]
+    rows = gi[gi[GI_ROWS] : gi[GI_ROWS] + m]
+    cols = gi[gi[GI_COLS] : gi[GI_COLS] + n]
+    take = gi[gi[GI_TAKE] : gi[GI_TAKE] + n_f]
+    inv_w = gf[gi[GI_INV_W] : gi[GI_INV_W] + n]
+    speeds = gf[gi[GI_SPEEDS] : gi[GI_SPEEDS] + n]
+    lo_tol = gf[gi[GI_LO_TOL] : gi[GI_LO_TOL] + n_f]
+    hi_tol = gf[gi[GI_HI_TOL] : gi[GI_HI_TOL] + n_f]
+    lower_in = gf[gi[GI_LOWER_IN] : gi[GI_LOWER_IN] + n_f]
+    upper_in = gf[gi[GI_UPPER_IN] : gi[GI_UPPER_IN] + n_f]
+    vel = gf[gi[GI_VEL] : gi[GI_VEL] + n_f]
+    lo = gf[gi[GI_LO] : gi[GI_LO] + n_f]
+    hi = gf[gi[GI_HI] : gi[GI_HI] + n_f]
     if not (dt > 0.0 and math.isfinite(dt)) or dt > gf[G_LIMIT_DT]:
         return GUARD_SLOW
     for i in range(q.size):
@@ -387,9 +569,8 @@ def guard_measure(J6: np.ndarray, q: np.ndarray, xdot: np.ndarray, dt: float, gf
             qk = q[take[k]]
             if qk < lo_tol[k] or qk > hi_tol[k]:
                 return GUARD_SLOW
-    a0 = f0 + 7 * n_f + m
-    A_L = gf[a0 : a0 + m * m].reshape((m, m))
-    A = gf[a0 + m * m : a0 + 2 * m * m].reshape((m, m))
+    A_L = gf[gi[GI_A_L] : gi[GI_A_L] + m * m].reshape((m, m))
+    A = gf[gi[GI_A] : gi[GI_A] + m * m].reshape((m, m))
     # J_L W_L⁻¹ J_Lᵀ and J W⁻¹ Jᵀ (J = J6[rows][:, cols]), accumulated as (J_ij w_j) J_kj
     # like the plain code
     for i in range(m):
@@ -449,14 +630,15 @@ def guard_command(u: np.ndarray, gf: np.ndarray, gi: np.ndarray) -> int:
         ``GUARD_OK``, ``GUARD_BAD_COMMAND`` (not finite) or ``GUARD_OVER`` (outside the
         bounds :func:`guard_measure` wrote).
     """
-    n, n_f = gi[GI_N], gi[GI_NF]
+    n_f = gi[GI_NF]
     for k in range(u.size):
         if not math.isfinite(u[k]):
             return GUARD_BAD_COMMAND
     if gi[GI_LIMITED] != 0:
-        f0 = G_HEADER + 2 * n + 5 * n_f
+        lo = gf[gi[GI_LO] : gi[GI_LO] + n_f]
+        hi = gf[gi[GI_HI] : gi[GI_HI] + n_f]
         for k in range(n_f):
-            if u[k] < gf[f0 + k] or u[k] > gf[f0 + n_f + k]:
+            if u[k] < lo[k] or u[k] > hi[k]:
                 return GUARD_OVER
     return GUARD_OK
 
@@ -467,8 +649,9 @@ def guarded_intent_step(J6: np.ndarray, q: np.ndarray, xdot: np.ndarray, dt: flo
                         fbuf: np.ndarray, ibuf: np.ndarray, out: np.ndarray) -> int:  # fmt: skip
     """The guarded intent-filter tick in one compiled call.
 
-    :func:`guard_measure`, then :func:`intent_filter_step` with ``α·dt`` capped at 1, then
-    :func:`guard_command`. ``J6`` serves both (the same model and ``q`` give the follower the same Jacobian).
+    :func:`guard_measure`, then :func:`intent_filter_step` (which caps ``α·dt`` at 1), then
+    :func:`guard_command`. ``J6`` serves both (the same model and ``q`` give the follower
+    the same Jacobian).
 
     Returns:
         ``GUARD_SLOW`` (nothing changed), ``GUARD_INNER`` (the follower's kernel declined;
@@ -478,15 +661,11 @@ def guarded_intent_step(J6: np.ndarray, q: np.ndarray, xdot: np.ndarray, dt: flo
     flags = guard_measure(J6, q, xdot, dt, gf, gi, rec)
     if flags & GUARD_STATUS:
         return flags
-    dt_in = dt
-    alpha = gf[G_ALPHA]
-    if alpha > 0.0 and dt_in * alpha > 1.0:
-        dt_in = 1.0 / alpha
-    m, n, n_f = gi[GI_M], gi[GI_N], gi[GI_NF]
-    saved = gf[G_HEADER + 2 * n + 7 * n_f : G_HEADER + 2 * n + 7 * n_f + m]
+    m = gi[GI_M]
+    saved = gf[gi[GI_SAVED] : gi[GI_SAVED] + m]
     for i in range(m):
         saved[i] = v_F[i]
-    if intent_filter_step(J6, q, xdot, True, dt_in, v_F, fbuf, ibuf, out) != OK:
+    if intent_filter_step(J6, q, xdot, True, dt, v_F, fbuf, ibuf, out) != OK:
         for i in range(m):
             v_F[i] = saved[i]
         return flags | GUARD_INNER

@@ -6,9 +6,60 @@ import numpy as np
 import pinocchio as pin
 
 from . import kernels
+from .inverse import WeightedInverse
 from .partition import JointPartition
 from .posture import Posture
 from .task import FrameTask
+
+
+def compiled_plan(
+    inverse: WeightedInverse,
+    rows: np.ndarray,
+    cols: np.ndarray,
+    sel: np.ndarray,
+    posture: Posture | None,
+    *,
+    alpha: float = 0.0,
+    use_synergy: bool = False,
+) -> kernels.TickPlan | None:
+    """The compiled tick of an agent (:func:`pinfollow.kernels.make_plan`), or ``None``.
+
+    The kernels apply when numba is installed, the weights are positive and finite (zero
+    and infinite weights take the KKT path of :class:`~pinfollow.inverse.WeightedInverse`)
+    and m ≤ 3.
+
+    Args:
+        inverse: The agent's weighted inverse (weights over ``cols``, damping).
+        rows: Task rows of the 6 × nv frame Jacobian (m,).
+        cols: Tangent indices of the active joints (n,).
+        sel: Positions in ``0..n-1`` of the velocities the agent outputs.
+        posture: The posture term, or ``None`` for none.
+        alpha: α of the intent filter (followers) [1/s].
+        use_synergy: Whether the estimate is updated (followers).
+    """
+    if not kernels.AVAILABLE or inverse.zero or not inverse.all_moving or rows.size > 3:
+        return None
+    if posture is None:
+        hat_mode = kernels.HAT_NONE
+    elif posture.is_euclidean:
+        hat_mode = kernels.HAT_EUCLIDEAN
+    else:
+        hat_mode = kernels.HAT_GIVEN
+    n = cols.size
+    euclidean = posture is not None and hat_mode == kernels.HAT_EUCLIDEAN
+    return kernels.make_plan(
+        1.0 / inverse.weights,
+        inverse.damping.threshold,
+        inverse.damping.max_damping,
+        rows,
+        cols,
+        sel,
+        hat_mode=hat_mode,
+        q_ref=posture.reference[cols] if euclidean and posture is not None else np.zeros(n),
+        gains=posture.gains[cols] if posture is not None else np.zeros(n),
+        alpha=alpha,
+        use_synergy=use_synergy,
+    )
 
 
 class TaskKinematics:
@@ -32,6 +83,8 @@ class TaskKinematics:
         # J6 is a C-ordered 6 × nv array: one `take` of flat indices selects J = J6[rows][:, cols]
         self._flat = (task.axis_index[:, None] * model.nv + cols[None, :]).ravel()
         self._shape = (task.dim, cols.size)
+        #: The shape of a configuration of the model, (nq,).
+        self.q_shape = (model.nq,)
 
     def evaluate(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Task position (m,) and ``J`` over the active joints (m × n) at ``q``."""

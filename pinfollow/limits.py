@@ -19,7 +19,7 @@ spherical, free-flyer) get velocity limits only.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -205,3 +205,52 @@ def joint_limits(
         velocity=np.array(vel, dtype=float),
         margin=float(margin),
     )
+
+
+#: ``resolve(held, values)``: the command again with the coordinates ``held`` (indices)
+#: fixed at ``values``, or ``None`` when it cannot be redistributed.
+Resolver = Callable[[np.ndarray, np.ndarray], "np.ndarray | None"]
+
+
+def redistribute(
+    u: np.ndarray, lo: np.ndarray, hi: np.ndarray, resolve: Resolver, *, at_bound: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
+    """Hold the coordinates of ``u`` that leave ``[lo, hi]`` and solve again for the others.
+
+    Repeated until none of the free coordinates leaves its interval (at most ``u.size``
+    times): each round holds the new offenders (at their bound, or at zero with
+    ``at_bound=False``: a joint held still) and asks ``resolve`` for the command with all
+    held coordinates fixed (eq. 4 with infinite weights on them, see
+    :meth:`pinfollow.inverse.WeightedInverse.solve_holding`). When every coordinate is
+    held, or ``resolve`` returns ``None`` or a non-finite command, the held coordinates
+    take their held values and the others keep the last command.
+
+    Args:
+        u: The command (k,).
+        lo: Lower bounds (k,).
+        hi: Upper bounds (k,).
+        resolve: See :data:`Resolver`.
+        at_bound: Hold at the bound crossed (``True``) or at zero.
+
+    Returns:
+        The command after redistribution (not clipped) and which coordinates were held.
+    """
+    held = np.zeros(u.size, dtype=bool)
+    values = np.zeros(u.size)
+    cur = u
+    for _ in range(u.size):
+        over = ((cur < lo) | (cur > hi)) & ~held
+        if not over.any():
+            break
+        values[over] = np.clip(cur[over], lo[over], hi[over]) if at_bound else 0.0
+        held |= over
+        if held.all():
+            cur = np.where(held, values, cur)
+            break
+        idx = np.flatnonzero(held)
+        new = resolve(idx, values[idx])
+        if new is None or not np.all(np.isfinite(new)):
+            cur = np.where(held, values, cur)
+            break
+        cur = new
+    return cur, held

@@ -7,14 +7,16 @@ At step ``k`` (``t_k = k·dt``)::
     q_{k+1} = integrate(q_k, q̇_k · dt)        # pin.integrate
     v_F,k+1 = v_F,k − dt · α · (v_F,k − ẋ_k)   # inside follower.step at tick k+1
 
-The follower is driven through its real-time method ``step(q, xdot, dt)``, which at
-tick ``k`` receives ``ẋ_{k−1}``: it commands with the estimate built from the velocity it
-observed during the previous step (through ``scenario.measurement`` when the scenario
-simulates a noisy, biased or delayed sensor).
+The follower is driven through the scenario's controller (``scenario.controller``: the
+follower behind its safety stage when the config's guard is on) and its real-time method
+``step(q, xdot, dt, qdot)``, which at tick ``k`` receives ``ẋ_{k−1}``: it commands with
+the estimate built from the velocity it observed during the previous step (through
+``scenario.measurement`` when the scenario simulates a noisy, biased or delayed sensor).
 
-A follower that keeps a per-step record (``diagnostic_names`` and ``last_record``, as
-:class:`~pinfollow.guard.GuardedFollower` does) gets it written to
-:attr:`Trajectory.extra <pinfollow.trajectory.Trajectory.extra>`.
+The controller's per-step record (``diagnostic_names`` and ``last_record``: the safety
+stage's conditioning, fault and saturation columns) is written to
+:attr:`Trajectory.extra <pinfollow.trajectory.Trajectory.extra>`, and what it keeps of the
+run (``run_info()``: the guard's counts) to :attr:`Trajectory.info`.
 
 Nothing computed is lost: when a step raises (a
 :class:`~pinfollow.errors.MeasurementError`, an agent's bug, ``KeyboardInterrupt``), the
@@ -30,7 +32,7 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
-from .conditioning import DEFAULT_STALL_WINDOW
+from .errors import PinfollowError
 from .scenario import Scenario
 from .trajectory import Trajectory, coordinate_names
 
@@ -58,7 +60,13 @@ def simulate(scenario: Scenario, on_step: StepCallback | None = None) -> Traject
     """
     model = scenario.robot.model
     part = scenario.partition
-    leader, follower = scenario.leader, scenario.follower
+    leader, controller = scenario.leader, scenario.controller
+    if controller.follower is not scenario.follower:
+        raise PinfollowError(
+            "scenario.controller does not drive scenario.follower: after replacing the "
+            "follower, give it a controller too (pinfollow.controller.Controller, or "
+            "pinfollow.guard.Guard for the safety stage)"
+        )
     data = model.createData()
     frame_id, rows = scenario.task.frame_id, scenario.task.axis_index
     dt = scenario.dt
@@ -74,9 +82,9 @@ def simulate(scenario: Scenario, on_step: StepCallback | None = None) -> Traject
     vF_rec = np.empty((n_rows, m))
     xd_rec = np.stack([scenario.target_at(t) for t in t_rec]) if n_rows else np.empty((0, m))
 
-    diag_names = tuple(getattr(follower, "diagnostic_names", ()))
+    diag_names = controller.diagnostic_names
     diag_rec = np.full((n_rows, len(diag_names)), np.nan)
-    sensor = getattr(scenario, "measurement", None)
+    sensor = scenario.measurement
     meas_rec = np.full((n_rows, m), np.nan) if sensor is not None else None
 
     def record(k_done: int) -> Trajectory:
@@ -88,13 +96,8 @@ def simulate(scenario: Scenario, on_step: StepCallback | None = None) -> Traject
         info: dict[str, object] = {
             "n_targets": len(scenario.targets),
             "target_duration": scenario.target_duration,
+            **controller.run_info(),
         }
-        settings = getattr(follower, "settings", None)
-        if diag_names and settings is not None:
-            info["singular_threshold"] = getattr(settings, "singular_threshold", None)
-            info["stall_window"] = getattr(settings, "stall_window", DEFAULT_STALL_WINDOW)
-        if hasattr(follower, "summary"):
-            info["guard"] = follower.summary()
         return Trajectory(
             t=t_rec[:k_done],
             q=q_rec[:k_done],
@@ -111,12 +114,13 @@ def simulate(scenario: Scenario, on_step: StepCallback | None = None) -> Traject
         )
 
     leader.reset()
-    follower.reset()
+    controller.reset()
     if sensor is not None:
         sensor.reset()
     q = np.array(scenario.q0, dtype=float)
     lead, foll = part.leader_idx, part.follower_idx
-    informed = follower.knows_target
+    lead_shape = (part.n_leader,)
+    informed = controller.knows_target
     xdot_prev: np.ndarray | None = None
     k = 0
     try:
@@ -125,17 +129,20 @@ def simulate(scenario: Scenario, on_step: StepCallback | None = None) -> Traject
             x_d = xd_rec[k]
             J6 = pin.computeFrameJacobian(model, data, q, frame_id, pin.LOCAL_WORLD_ALIGNED)
             pos_rec[k] = data.oMf[frame_id].translation
-            qdot[lead] = leader.command(q, x_d, t_rec[k])
+            u_L = leader.command(q, x_d, t_rec[k])
+            if not (type(u_L) is np.ndarray and u_L.shape == lead_shape):
+                u_L = _leader_command(leader, u_L, lead_shape)
+            qdot[lead] = u_L
             if informed:
-                follower.set_target(x_d)
+                controller.set_target(x_d)
             observed = xdot_prev
-            if sensor is not None and k > 0:
+            if sensor is not None and meas_rec is not None and k > 0:
                 observed = sensor.observe(xdot_prev)
                 meas_rec[k] = np.nan if observed is None else observed
-            qdot[foll] = follower.step(q, observed, dt, qdot)
-            vF_rec[k] = follower.v_F  # the estimate used over this step (after its update)
+            qdot[foll] = controller.step(q, observed, dt, qdot)
+            vF_rec[k] = controller.v_F  # the estimate used over this step (after its update)
             if diag_names:
-                diag_rec[k] = follower.last_record
+                diag_rec[k] = controller.last_record
             np.dot(J6[:3], qdot, out=vel_rec[k])  # qdot is zero on joints that do not move
             q_rec[k] = q
             if on_step is not None:
@@ -156,3 +163,22 @@ def simulate(scenario: Scenario, on_step: StepCallback | None = None) -> Traject
         raise
 
     return record(n_rows)
+
+
+def _leader_command(leader: object, u: object, shape: tuple[int]) -> np.ndarray:
+    """A leader's command as a float array of l numbers.
+
+    Raises:
+        PinfollowError: It is not l real numbers.
+    """
+    try:
+        arr = np.asarray(u, dtype=float)
+    except (TypeError, ValueError):
+        arr = None
+    if arr is None or arr.shape != shape:
+        got = f"shape {arr.shape}" if arr is not None else type(u).__name__
+        raise PinfollowError(
+            f"{type(leader).__name__}.command returned {got}; expected the {shape[0]} "
+            "leader velocities"
+        )
+    return arr

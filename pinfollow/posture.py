@@ -45,6 +45,11 @@ class Posture:
         # Revolute and prismatic joints only (nq == nv, no Lie group): q ⊖ q̂ = q − q̂.
         self._vector_space = all(j.shortname() in _EUCLIDEAN_JOINTS for j in model.joints[1:])
 
+    @property
+    def is_euclidean(self) -> bool:
+        """Whether every joint is revolute or prismatic: ``q ⊖ q̂ = q − q̂``, same indices in q and v."""
+        return self._vector_space
+
     def velocity(self, q: np.ndarray) -> np.ndarray:
         """``q̂̇`` at ``q`` (nv,) [rad/s or m/s], eq. 3."""
         if self._vector_space:

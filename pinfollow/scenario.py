@@ -8,7 +8,10 @@ from typing import Any
 
 import numpy as np
 
-from .followers import Follower
+from .controller import Controller
+from .followers.base import Follower
+from .leaders.base import Leader
+from .noise import MeasurementModel
 from .partition import JointPartition
 from .posture import Posture
 from .robot import Robot
@@ -25,7 +28,11 @@ class Scenario:
         task: Task frame and axes.
         posture: Preferred posture ``q̂`` and gains ``K``.
         leader: The leader agent (``command(q, x_d, t)``).
-        follower: The follower agent (``step(q, xdot, dt)``).
+        follower: The follower agent, bare (``step(q, xdot, dt)``).
+        controller: What the loop (and a real-time caller) drives: the follower behind
+            the safety stage (:class:`~pinfollow.guard.Guard`) when the config's guard is
+            on, else a plain :class:`~pinfollow.controller.Controller` of it. Default:
+            ``Controller(follower)``. It must drive ``follower``.
         targets: Targets (G × m) [m], reached for in sequence.
         target_duration: How long each target is held [s].
         dt: Time step [s].
@@ -41,16 +48,21 @@ class Scenario:
     partition: JointPartition
     task: FrameTask
     posture: Posture
-    leader: Any
+    leader: Leader
     follower: Follower
     targets: np.ndarray
     target_duration: float
     dt: float
     duration: float
     q0: np.ndarray
-    measurement: Any = None
+    measurement: MeasurementModel | None = None
     config: dict[str, Any] = field(default_factory=dict)
     source: Path | None = None
+    controller: Controller = None  # type: ignore[assignment]  # set in __post_init__
+
+    def __post_init__(self) -> None:
+        if self.controller is None:
+            self.controller = Controller(self.follower)
 
     @property
     def n_steps(self) -> int:

@@ -12,6 +12,17 @@ from .errors import PinfollowError, UnknownFrameError
 AXIS_NAMES = ("x", "y", "z")
 
 
+def task_velocity(x: np.ndarray, x_d: np.ndarray, gain: float) -> np.ndarray:
+    """The leader's intended task velocity ``v_L = −γ (x − x_d)`` (eq. 2) [m/s].
+
+    Args:
+        x: Task position (m,) [m].
+        x_d: Target (m,) [m].
+        gain: γ [1/s].
+    """
+    return -gain * (x - x_d)
+
+
 class FrameTask:
     """Position of a frame in the world, restricted to some world axes.
 

@@ -11,8 +11,9 @@ model (the least a follower step has to do).
 Figures (median over >= 2000 calls after warm-up, timed in batches of 20 calls):
   follower   one follower step: measurements in, joint velocities out, estimate updated
              (the intent filter itself, IntentFilterFollower.step)
-  guarded    the same behind the safety layer the configs put around it (GuardedFollower:
-             measurement checks, joint limits, conditioning records)
+  guarded    the same behind the safety stage the configs put around it
+             (scenario.controller, a pinfollow.guard.Guard: measurement checks, joint
+             limits, conditioning records)
   plain      the follower step without the compiled kernels (plain NumPy reference)
   loop       one whole simulated step (leader + follower + integrate + record)
   pink       pink's solve_ik (daqp) on the same robot: frame position + posture tasks
@@ -35,6 +36,7 @@ import pinocchio as pin
 
 import pinfollow as pf
 from pinfollow import kernels
+from pinfollow.guard import Guard
 
 ROOT = Path(__file__).resolve().parent.parent
 MODELS = {
@@ -87,8 +89,8 @@ def bench_model(name: str, path: Path, calls: int) -> dict[str, dict[str, float]
         pin.forwardKinematics(model, data, q)
         pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
 
-    guarded = scenario.follower
-    follower = getattr(guarded, "inner", guarded)  # the intent filter itself
+    guarded = scenario.controller  # the follower behind the safety stage
+    follower = scenario.follower  # the intent filter itself
     dt = scenario.dt
 
     def follower_step() -> None:
@@ -108,7 +110,7 @@ def bench_model(name: str, path: Path, calls: int) -> dict[str, dict[str, float]
         "follower": time_calls(follower_step, calls),
         "plain": time_calls(follower_plain, calls),
     }
-    if guarded is not follower:
+    if isinstance(guarded, Guard):  # the config's safety stage is on
         guarded.reset()
         out["guarded"] = time_calls(guarded_step, calls)
     guarded.reset()

@@ -253,7 +253,7 @@ def test_bad_urdf(tmp_path, text, parts):
 
 
 def strict_guard():
-    g = build({"guard.max_consecutive_faults": 0, "guard.range_tolerance": 0.1}).follower
+    g = build({"guard.max_consecutive_faults": 0, "guard.range_tolerance": 0.1}).controller
     g.reset()
     g.step(Q0, None, 0.01)
     return g
@@ -426,7 +426,7 @@ def test_faulty_streams_never_give_a_command_outside_the_limits(stream, strategy
         "guard.range_tolerance": 0.1,
         "limits.saturation": strategy,
     }
-    g = build(over).follower
+    g = build(over).controller
     g.reset()
     lim = g.limits
     for q, xdot, dt in stream:

@@ -25,7 +25,7 @@ HARDWARE = {"guard.max_consecutive_faults": 5, "guard.range_tolerance": 0.1}
 
 def guard(**over):
     """A guarded follower set up as on hardware: rides out 5 faults, checks the range of q."""
-    return pf.load_config(DEFAULT, {**HARDWARE, **over}).follower
+    return pf.load_config(DEFAULT, {**HARDWARE, **over}).controller
 
 
 def warmed(**over):
@@ -83,7 +83,7 @@ def test_bad_xdot_holds_the_estimate_and_commands_from_it(xdot, bit):
     v = g.v_F.copy()
     u = g.step(Q0, xdot, 0.02)
     np.testing.assert_array_equal(g.v_F, v)
-    expected = g.inner.step(Q0, None, 0.02)  # the command of the held estimate
+    expected = g.follower.step(Q0, None, 0.02)  # the command of the held estimate
     np.testing.assert_allclose(u, expected, atol=1e-15)
     assert np.all(np.isfinite(u)) and fault_bits(g) & bit
 

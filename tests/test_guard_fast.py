@@ -9,7 +9,7 @@ import pytest
 
 import pinfollow as pf
 from pinfollow import kernels
-from pinfollow.guard import GuardedFollower
+from pinfollow.guard import Guard
 
 ROOT = Path(__file__).resolve().parent.parent
 pytestmark = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba is not installed")
@@ -45,8 +45,8 @@ def close(a: np.ndarray, b: np.ndarray, tol: float = 1e-12) -> bool:
 
 def with_plain_guard(scenario: pf.Scenario) -> pf.Scenario:
     """The scenario with its guard rebuilt on the plain reference path."""
-    g = scenario.follower
-    scenario.follower = GuardedFollower(g.inner, g.settings, g.limits, g.observed, fast=False)
+    g = scenario.controller
+    scenario.controller = Guard(g.follower, g.settings, g.limits, g.observed, fast=False)
     return scenario
 
 
@@ -54,8 +54,8 @@ def run_pair(config: str, overrides: dict) -> tuple[pf.Trajectory, pf.Trajectory
     """The same run with the compiled guard and with the plain one."""
     fast = pf.load_config(ROOT / "configs" / config, overrides)
     plain = with_plain_guard(pf.load_config(ROOT / "configs" / config, overrides))
-    assert isinstance(fast.follower, GuardedFollower) and fast.follower._plan is not None
-    assert plain.follower._plan is None
+    assert isinstance(fast.controller, Guard) and fast.controller.compiled is not None
+    assert plain.controller.compiled is None
     return pf.simulate(fast), pf.simulate(plain)
 
 
@@ -99,7 +99,10 @@ def test_the_fused_and_the_separate_tick_agree() -> None:
     cfg = ROOT / "configs" / "ur5_base_leader.yaml"
     over = {"limits.velocity.wrist_1_joint": 0.05}
     fused, separate = pf.load_config(cfg, over), pf.load_config(cfg, over)
-    separate.follower.inner._fast = None
+    f, g = separate.follower, separate.controller
+    f.compiled = None  # the follower's plain step: no fused tick to offer
+    separate.controller = Guard(f, g.settings, g.limits, g.observed)
+    assert separate.controller.compiled is not None and f.fused_tick() is None
     assert_same_run(pf.simulate(fused), pf.simulate(separate))
 
 
@@ -140,7 +143,7 @@ def test_faulty_streams_agree_tick_by_tick() -> None:
     cfg = ROOT / "configs" / "sagittal_reach.yaml"
     fast = pf.load_config(cfg, over)
     plain = with_plain_guard(pf.load_config(cfg, over))
-    f, p = fast.follower, plain.follower
+    f, p = fast.controller, plain.controller
     f.reset()
     p.reset()
     totals: dict[str, int] = {"raised": 0}
@@ -178,8 +181,8 @@ def test_faulty_streams_agree_tick_by_tick() -> None:
 
 def test_the_compiled_path_can_be_required() -> None:
     scenario = pf.load_config(ROOT / "configs" / "sagittal_reach.yaml")
-    g = scenario.follower
-    assert GuardedFollower(g.inner, g.settings, g.limits, g.observed, fast=True)._plan is not None
+    g = scenario.controller
+    assert Guard(g.follower, g.settings, g.limits, g.observed, fast=True).compiled is not None
 
 
 def test_free_flyer_run_agrees(tmp_path) -> None:
@@ -196,7 +199,7 @@ def test_free_flyer_run_agrees(tmp_path) -> None:
     }  # fmt: skip
     fast = pf.build_scenario(cfg, base_dir=tmp_path)
     plain = with_plain_guard(pf.build_scenario(cfg, base_dir=tmp_path))
-    assert fast.follower.inner._fast.hat_mode == kernels.HAT_GIVEN
+    assert fast.follower.compiled.hat_mode == kernels.HAT_GIVEN
     a, b = pf.simulate(fast), pf.simulate(plain)
     assert a.info["guard"]["saturated"] > 0
     assert_same_run(a, b)

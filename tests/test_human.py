@@ -10,7 +10,8 @@ import pytest
 
 import pinfollow as pf
 from pinfollow.errors import ConfigError, PinfollowError
-from pinfollow.human import Participant, SimulatedHuman, draw_participants, minimum_jerk
+from pinfollow.human import Participant, draw_participants, minimum_jerk
+from pinfollow.leaders import SimulatedHuman
 
 ROOT = Path(__file__).resolve().parent.parent
 EXP = ROOT / "configs" / "experiment_3link.yaml"

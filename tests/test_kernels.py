@@ -10,6 +10,7 @@ import pytest
 
 import pinfollow as pf
 from pinfollow import kernels
+from pinfollow.guard import Guard
 
 ROOT = Path(__file__).resolve().parent.parent
 pytestmark = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba is not installed")
@@ -42,8 +43,8 @@ def measurement_stream(scenario: pf.Scenario, n: int, seed: int = 0):
 def test_follower_fast_equals_plain(config: str, ftype: str) -> None:
     fast = pf.load_config(ROOT / "configs" / config, {"follower.type": ftype})
     plain = pf.load_config(ROOT / "configs" / config, {"follower.type": ftype})
-    assert fast.follower._fast is not None
-    plain.follower._fast = None  # the plain NumPy path
+    assert fast.follower.compiled is not None
+    plain.follower.compiled = None  # the plain NumPy path
     target = fast.targets[0]
     if ftype == "centralized":
         fast.follower.set_target(target)
@@ -61,7 +62,7 @@ def test_follower_fast_equals_plain(config: str, ftype: str) -> None:
 def test_leader_fast_equals_plain(config: str) -> None:
     fast = pf.load_config(ROOT / "configs" / config)
     plain = pf.load_config(ROOT / "configs" / config)
-    plain.leader._fast = None
+    plain.leader.compiled = None
     for q, _ in measurement_stream(fast, 200, seed=1):
         assert close(
             fast.leader.command(q, fast.targets[0], 0.0),
@@ -73,8 +74,10 @@ def test_simulation_fast_equals_plain() -> None:
     """A whole run: every recorded array agrees."""
     cfg = ROOT / "configs" / "sagittal_reach.yaml"
     fast, plain = pf.load_config(cfg), pf.load_config(cfg)
-    plain.leader._fast = None
-    plain.follower._fast = None
+    plain.leader.compiled = None
+    plain.follower.compiled = None
+    g = plain.controller  # rebuilt: the guard reads the follower's fused tick when built
+    plain.controller = Guard(plain.follower, g.settings, g.limits, g.observed)
     a, b = pf.simulate(fast), pf.simulate(plain)
     for name in ("q", "qdot", "x", "xdot", "v_F"):
         assert close(getattr(a, name), getattr(b, name), 1e-10), name
@@ -93,8 +96,8 @@ def test_lie_group_posture_is_given_to_the_kernel(tmp_path: Path) -> None:
     }  # fmt: skip
     fast = pf.build_scenario(cfg, base_dir=tmp_path)
     plain = pf.build_scenario(cfg, base_dir=tmp_path)
-    assert fast.follower._fast.hat_mode == kernels.HAT_GIVEN
-    plain.follower._fast = None
+    assert fast.follower.compiled.hat_mode == kernels.HAT_GIVEN
+    plain.follower.compiled = None
     xdot = None
     for q, next_xdot in measurement_stream(fast, 200, seed=2):
         assert close(fast.follower.step(q, xdot, 0.01), plain.follower.step(q, xdot, 0.01))
@@ -106,7 +109,7 @@ def test_damping_branch_agrees() -> None:
     cfg = ROOT / "configs" / "paper_3link.yaml"
     over = {"simulation.damping.threshold": 10.0, "simulation.damping.max": 0.5}
     fast, plain = pf.load_config(cfg, over), pf.load_config(cfg, over)
-    plain.follower._fast = None
+    plain.follower.compiled = None
     q = np.array([0.0, 0.0, 0.0])  # upright and straight: J has rank 1
     xdot = np.array([0.1, 0.0])
     a = fast.follower.step(q, None, 0.01)
@@ -120,7 +123,7 @@ def test_exact_singularity_without_damping_falls_back() -> None:
     cfg = ROOT / "configs" / "paper_3link.yaml"
     over = {"simulation.damping.threshold": 0.0, "simulation.damping.max": 0.0}
     fast, plain = pf.load_config(cfg, over), pf.load_config(cfg, over)
-    plain.follower._fast = None
+    plain.follower.compiled = None
     q = np.zeros(3)
     a, b = (
         fast.follower.step(q, np.array([0.1, 0.0]), 0.01),
@@ -139,15 +142,17 @@ def test_exact_singularity_without_damping_falls_back() -> None:
         (np.array([0.0, -2.0, 0.5]), np.zeros(2), float("nan")),
     ],
 )
+@pytest.mark.parametrize("which", ["follower", "controller"])
 def test_bad_measurement_is_refused_and_state_kept(
-    q: np.ndarray, xdot: np.ndarray, dt: float
+    q: np.ndarray, xdot: np.ndarray, dt: float, which: str
 ) -> None:
     s = pf.load_config(ROOT / "configs" / "paper_3link.yaml")
-    s.follower.step(np.array([0.0, -2.0, 0.5]), np.array([0.05, 0.02]), 0.01)
-    before = s.follower.v_F.copy()
+    agent = s.follower if which == "follower" else s.controller  # bare and guarded
+    agent.step(np.array([0.0, -2.0, 0.5]), np.array([0.05, 0.02]), 0.01)
+    before = agent.v_F.copy()
     with pytest.raises(pf.MeasurementError):
-        s.follower.step(q, xdot, dt)
-    assert np.array_equal(s.follower.v_F, before)
+        agent.step(q, xdot, dt)
+    assert np.array_equal(agent.v_F, before)
 
 
 def test_smallest_eigenvalue_closed_forms() -> None:

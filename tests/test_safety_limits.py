@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import pinfollow as pf
-from pinfollow.guard import GuardedFollower, GuardSettings
+from pinfollow.guard import Guard, GuardSettings
 from pinfollow.inverse import Damping, WeightedInverse
 from pinfollow.limits import joint_limits
 
@@ -24,7 +24,7 @@ def test_limits_come_from_the_urdf():
     np.testing.assert_allclose(lim.lower, [-1.2, -3.14159, -0.1])
     np.testing.assert_allclose(lim.upper, [1.2, 1.0, 2.6])
     np.testing.assert_allclose(lim.velocity, [2.0, 4.0, 3.0])
-    assert s.follower.limits.names == ("elbow",)
+    assert s.controller.limits.names == ("elbow",)
 
 
 def test_yaml_overrides_the_urdf_limits():
@@ -32,14 +32,14 @@ def test_yaml_overrides_the_urdf_limits():
         PAPER_3LINK,
         {"limits.position": {"elbow": [0.0, 1.0]}, "limits.velocity": {"elbow": 0.5}},
     )
-    assert s.follower.limits.upper[0] == 1.0
-    assert s.follower.limits.velocity[0] == 0.5
+    assert s.controller.limits.upper[0] == 1.0
+    assert s.controller.limits.velocity[0] == 0.5
     assert s.config["limits"]["velocity"] == {"elbow": 0.5}
 
 
 def test_velocity_bounds_contain_zero_and_respect_position_limits():
     s = pf.load_config(PAPER_3LINK)
-    lim = s.follower.limits
+    lim = s.controller.limits
     q = np.array([0.0, 0.0, 2.59])
     lo, hi = lim.velocity_bounds(q, 0.01)
     assert lo[0] == -3.0 and hi[0] == pytest.approx(1.0)  # 0.01 rad left over 0.01 s
@@ -87,16 +87,16 @@ def two_joint_follower(**limits):
 
 def test_redistribution_keeps_the_task_velocity_the_free_joint_can_give():
     s = two_joint_follower(**{"limits.velocity": {"elbow": 0.05}})
-    g = s.follower
+    g = s.controller
     q = np.array([0.0, -2.2, 1.2])
     g.reset()
     g.step(q, None, s.dt)
     g.v_F[:] = [0.2, 0.1]  # a strong intent estimate
-    free = g.inner.step(q, None, s.dt).copy()
+    free = g.follower.step(q, None, s.dt).copy()
     assert abs(free[1]) > 0.05  # unlimited, the elbow would exceed
     u = g.step(q, None, s.dt)
     assert u[1] == pytest.approx(np.sign(free[1]) * 0.05)
-    _, J = g._kin.evaluate(q)
+    _, J = g.kinematics.evaluate(q)
     # with the elbow held, the shoulder solves the rest of eq. 4: closer to the intended
     # follower contribution than clipping the elbow alone
     clipped = np.array([free[0], u[1]])
@@ -109,28 +109,28 @@ def test_redistribution_keeps_the_task_velocity_the_free_joint_can_give():
 
 def test_redistribution_matches_eq4_with_the_held_joint_frozen():
     s = two_joint_follower(**{"limits.velocity": {"elbow": 0.05}})
-    g = s.follower
+    g = s.controller
     q = np.array([0.0, -2.2, 1.2])
     g.reset()
     g.step(q, None, s.dt)
     g.v_F[:] = [0.2, 0.1]
     u = g.step(q, None, s.dt)
-    _, J = g._kin.evaluate(q)
-    w = g.inner.inverse.weights.copy()
+    _, J = g.kinematics.evaluate(q)
+    w = g.follower.inverse.weights.copy()
     w[2] = np.inf
-    hat = g.inner.posture.velocity(q)
+    hat = g.follower.posture.velocity(q)
     expected = WeightedInverse(w).solve(J, g.v_F - J[:, 2] * u[1], hat)
     assert u[0] == pytest.approx(expected[1], abs=1e-12)
 
 
 def test_scale_keeps_the_direction_of_the_follower_command():
     s = two_joint_follower(**{"limits.velocity": {"elbow": 0.05}, "limits.saturation": "scale"})
-    g = s.follower
+    g = s.controller
     q = np.array([0.0, -2.2, 1.2])
     g.reset()
     g.step(q, None, s.dt)
     g.v_F[:] = [0.2, 0.1]
-    free = g.inner.step(q, None, s.dt).copy()
+    free = g.follower.step(q, None, s.dt).copy()
     u = g.step(q, None, s.dt)
     assert abs(u[1]) == pytest.approx(0.05)
     assert u[0] / u[1] == pytest.approx(free[0] / free[1])
@@ -138,7 +138,7 @@ def test_scale_keeps_the_direction_of_the_follower_command():
 
 def test_guard_without_limits_only_checks_measurements():
     s = pf.load_config(PAPER_3LINK, {"limits.enabled": False})
-    assert s.follower.limits is None and s.follower.observed is None
+    assert s.controller.limits is None and s.controller.observed is None
 
 
 def test_nullspace_is_exact_away_from_singularities():
@@ -148,7 +148,7 @@ def test_nullspace_is_exact_away_from_singularities():
     s = pf.load_config(PAPER_3LINK)
     for _ in range(50):
         q = rng.uniform([-1, -3, -0.1], [1, 1, 2.6])
-        _, J = s.follower._kin.evaluate(q)
+        _, J = s.controller.kinematics.evaluate(q)
         Jp, N = inv.matrices(J)
         if inv.last_sigma >= 1e-4:
             assert inv.last_damping == 0.0
@@ -168,12 +168,12 @@ def test_damping_is_smooth_and_bounded_near_a_singularity():
 def test_guard_refuses_to_wrap_twice():
     s = pf.load_config(PAPER_3LINK)
     with pytest.raises(pf.PinfollowError, match="already guarded"):
-        GuardedFollower(s.follower, GuardSettings(nominal_dt=0.01))
+        Guard(s.controller, GuardSettings(nominal_dt=0.01))
 
 
 def test_margin_keeps_the_command_away_from_the_limit():
     s = pf.load_config(PAPER_3LINK, {"limits.margin": 0.05})
-    lim = s.follower.limits
+    lim = s.controller.limits
     lo, hi = lim.velocity_bounds(np.array([0.0, 0.0, 2.54]), 0.01)
     assert hi[0] == pytest.approx(1.0)  # 2.6 − 0.05 − 2.54 = 0.01 rad in 0.01 s
     lo, hi = lim.velocity_bounds(np.array([0.0, 0.0, 2.57]), 0.01)

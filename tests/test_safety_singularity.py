@@ -28,7 +28,7 @@ def test_the_start_is_a_leader_singularity_not_a_task_one(stalled):
 
 def test_sigma_columns_match_their_definition(stalled):
     s = pf.load_config(SINGULAR)
-    kin = s.follower._kin
+    kin = s.controller.kinematics
     W = np.array([1.0, 1.0, 0.5])
     for k in (0, 500, 1500):
         _, J = kin.evaluate(stalled.q[k])

@@ -20,7 +20,7 @@ TICKS = 1_000_000
 
 @pytest.mark.slow
 def test_a_million_ticks_at_rest():
-    g = pf.load_config(DEFAULT).follower
+    g = pf.load_config(DEFAULT).controller
     q = np.array([0.0, -2.7, 0.5235987755982988])
     rest = np.zeros(2)
     g.reset()
@@ -46,7 +46,7 @@ def test_a_million_ticks_at_rest():
 @pytest.mark.slow
 def test_a_million_noisy_ticks_keep_the_estimate_centred():
     """Zero-mean noise on ẋ: the estimate's mean stays at zero, its spread as predicted."""
-    g = pf.load_config(DEFAULT).follower
+    g = pf.load_config(DEFAULT).controller
     q = np.array([0.0, -2.7, 0.5235987755982988])
     rng = np.random.default_rng(5)
     noise = 0.01 * rng.standard_normal((TICKS, 2))

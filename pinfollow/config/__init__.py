@@ -21,7 +21,14 @@ from pathlib import Path
 from typing import Any
 
 from ..scenario import Scenario
-from .agents import LEADER_TYPES, PinfollowWarning, build_follower, build_leader, warn_conditions
+from .agents import (
+    FOLLOWER_TYPES,
+    LEADER_TYPES,
+    PinfollowWarning,
+    build_follower,
+    build_leader,
+    warn_conditions,
+)
 from .model import build_robot
 from .problem import WEIGHT_MAX, WEIGHT_MIN, build_problem
 from .reader import Reader
@@ -40,6 +47,7 @@ from .yaml_io import apply_overrides, dump_config, read_yaml
 __all__ = [
     "DEFAULT_CONFIG",
     "DEFAULT_MAX_FAULTS",
+    "FOLLOWER_TYPES",
     "LEADER_TYPES",
     "MAX_STEPS",
     "MEASUREMENT_KEYS",
@@ -122,19 +130,18 @@ def build_scenario(
     sim = build_simulation(r, model, len(problem.targets) * problem.target_duration)
     resolved["simulation"] = sim.resolved()
 
-    follower, resolved["follower"] = build_follower(r, problem, sim.damping)
-    ftype, alpha = resolved["follower"]["type"], resolved["follower"].get("alpha")
-    lead = build_leader(r, problem, sim.damping, follower, ftype, base=base, dt=sim.dt)
+    follower, resolved["follower"] = build_follower(r, problem, sim.damping, dt=sim.dt, base=base)
+    lead = build_leader(r, problem, sim.damping, follower, base=base, dt=sim.dt)
     resolved["leader"] = lead.resolved
     sim.set_initial(model, lead.initial)
     gains = problem.posture.gains[problem.partition.active_idx]
-    warn_conditions(ftype, alpha, problem.gain, gains, file)
+    warn_conditions(follower, problem.gain, gains, file)
 
     observed, resolved["limits"] = build_limits(r, model, problem.partition)
     if observed is not None:
         check_initial(r, sim.q0, observed, sim.initial)
     saturation = resolved["limits"]["saturation"]
-    follower, resolved["guard"] = build_guard(
+    controller, resolved["guard"] = build_guard(
         r, lead.follower, observed, problem.partition, sim.dt, saturation
     )
     sensor = r.section("simulation").get("measurement")
@@ -148,7 +155,7 @@ def build_scenario(
         task=problem.task,
         posture=problem.posture,
         leader=lead.leader,
-        follower=follower,
+        follower=lead.follower,
         targets=problem.targets,
         target_duration=problem.target_duration,
         dt=sim.dt,
@@ -157,4 +164,5 @@ def build_scenario(
         measurement=measurement,
         config=resolved,
         source=Path(source) if source else None,
+        controller=controller,
     )

@@ -1,8 +1,13 @@
-"""``follower:`` and ``leader:`` → the two agents, and the paper's α warnings.
+"""``follower:`` and ``leader:`` → the two agents, from their classes' declarations.
 
-Followers: ``intent-filter`` (eq. 6, lines 2–3) and its ablations ``synergy-only`` and
-``nullspace-only``, ``centralized``, ``fixed``, ``linear-synergy``. Leaders: ``paper``
-(eq. 6, line 1), ``simulated-human`` and ``recorded``.
+An agent section has the keys every agent has (``type``, ``weights``, ``module_path``)
+and the parameters its type declares (:attr:`pinfollow.Follower.parameters`); the keys of
+the other built-in types are accepted and kept (for a later change of type), anything
+else is an unknown key with a suggestion. ``type`` is a built-in name
+(:data:`pinfollow.followers.FOLLOWERS`, :data:`pinfollow.leaders.LEADERS`) or the import
+path ``package.module:Class`` of a user's subclass of :class:`pinfollow.Follower`
+(:class:`pinfollow.Leader`), whose module is imported from ``sys.path`` or else from the
+folders of ``module_path`` (default: the config's folder).
 """
 
 from __future__ import annotations
@@ -12,133 +17,250 @@ import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
-from ..errors import suggest
-from ..followers import (
-    FOLLOWER_TYPES,
-    CentralizedFollower,
-    FixedFollower,
-    Follower,
-    IntentFilterFollower,
-    LinearSynergyFollower,
-)
-from ..human import Participant, ParticipantJoints, RecordedLeader, SimulatedHuman, read_recording
+from ..errors import ConfigError, PinfollowError, suggest
+from ..followers.base import Follower
+from ..followers.registry import FOLLOWERS
 from ..inverse import Damping
-from ..leaders import LEADER_ASSUMPTIONS, PaperLeader
-from ..partition import JointPartition
-from ..posture import posture_from_names
+from ..leaders.base import Leader
+from ..leaders.registry import LEADERS
+from ..parameters import AgentContext, Parameter
+from ..registry import AgentTypeError, TypeRegistry, declared_parameters, is_import_path
 from .problem import Problem, joint_weights
 from .reader import Reader, kind, located
 
-LEADER_TYPES = ("paper", "simulated-human", "recorded")
-#: Follower types that filter the leader's intent with a rate α (eq. 6, line 3).
-ALPHA_TYPES = ("intent-filter", "synergy-only", "nullspace-only")
-#: Default α [1/s].
-DEFAULT_ALPHA = 10.0
+#: The built-in leader types, in order.
+LEADER_TYPES = tuple(LEADERS.names())
+#: The built-in follower types, in order.
+FOLLOWER_TYPES = tuple(FOLLOWERS.names())
+#: The default types of a section without ``type``.
+DEFAULT_FOLLOWER, DEFAULT_LEADER = "intent-filter", "paper"
+
+A = TypeVar("A", Follower, Leader)
 
 
 class PinfollowWarning(UserWarning):
     """A config that runs but breaks an assumption of the paper's analysis."""
 
 
+@dataclass
+class AgentSection:
+    """An agent section read against its type's declaration.
+
+    Attributes:
+        cls: The agent's class.
+        params: Its declared parameters, validated, defaults filled in.
+        resolved: The resolved section (what ``config.yaml`` of a run holds).
+        registry: The registry of this kind of agent.
+        search: Folders a user's module is imported from (``module_path``).
+        plugin: Whether the type is a user's import path.
+    """
+
+    cls: type
+    params: dict[str, Any]
+    resolved: dict[str, Any]
+    registry: TypeRegistry[Any]
+    search: list[Path] = field(default_factory=list)
+    plugin: bool = False
+
+
+def agent_type(
+    r: Reader,
+    section: str,
+    sec: Mapping[str, Any],
+    registry: TypeRegistry[Any],
+    default_type: str,
+    base: Path,
+) -> AgentSection:
+    """Resolve a section's type and check its keys against the type's declaration.
+
+    Returns:
+        The section with its class; :func:`read_parameters` then reads the values.
+
+    Raises:
+        ConfigError: At ``<section>.type`` for an unknown type or an import path that
+            cannot be used; at ``<section>.<key>`` for an unknown key.
+    """
+    spec = r.string(f"{section}.type", r.get(section, "type", default_type, cfg=sec))
+    plugin = is_import_path(spec)
+    search = _module_path(r, section, sec, base)
+    try:
+        cls = registry.resolve(spec, search)
+    except AgentTypeError as exc:
+        raise r.error(f"{section}.type", str(exc)) from exc
+    params_decl = declared_parameters(cls)
+    common = registry.common_keys
+    own = [p.name for p in params_decl]
+    kept = [k for k in registry.parameter_names() if k not in own]
+    for key in sec:
+        if key not in (*common, *own, *kept):
+            allowed = [*common, *own]
+            raise r.error(
+                f"{section}.{key}",
+                f"unknown key of a {spec} {section}.{suggest(str(key), allowed)} "
+                f"Its keys: {', '.join(allowed)}",
+            )
+    return AgentSection(cls, {}, {"type": spec}, registry, search, plugin)
+
+
+def read_parameters(
+    r: Reader, section: str, sec: Mapping[str, Any], agent: AgentSection, base: Path
+) -> None:
+    """Read the declared parameters of ``agent`` (its ``params``; ``resolved`` too).
+
+    Raises:
+        ConfigError: At ``<section>.<name>`` for a missing or bad value.
+    """
+    spec = agent.resolved["type"]
+    params_decl = declared_parameters(agent.cls)
+    for p in params_decl:
+        agent.params[p.name] = read_parameter(r, section, p, sec.get(p.name), base, spec)
+    agent.resolved.update((k, copy.deepcopy(v)) for k, v in agent.params.items() if v is not None)
+    own = [p.name for p in params_decl]
+    for key in (
+        agent.registry.parameter_names()
+    ):  # other types' parameters: kept for a later change of type
+        if key not in own and sec.get(key) is not None:
+            agent.resolved[key] = copy.deepcopy(sec[key])
+    if agent.plugin:
+        agent.resolved["module_path"] = [str(f) for f in agent.search]
+
+
+def _module_path(r: Reader, section: str, sec: Mapping[str, Any], base: Path) -> list[Path]:
+    """``<section>.module_path``: folders of a user's module (default: the config's folder)."""
+    key = f"{section}.module_path"
+    value = sec.get("module_path")
+    if value is None:
+        return [base.resolve()]
+    if isinstance(value, str):
+        value = [value]
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise r.error(key, f"expected a list of folders, got {kind(value)}")
+    folders = [(base / v).resolve() for v in value]
+    for folder in folders:
+        if not folder.is_dir():
+            raise r.error(key, f"not a folder: {folder}")
+    return folders
+
+
+def read_parameter(r: Reader, section: str, p: Parameter, value: Any, base: Path, spec: str) -> Any:
+    """A declared parameter's value, validated against its declaration.
+
+    Raises:
+        ConfigError: At ``<section>.<name>``: a required key missing, a value of the
+            wrong kind or out of range, or what its ``resolve`` refused.
+    """
+    key = f"{section}.{p.name}"
+    if value is None:
+        if p.required:
+            raise r.error(key, f"missing key ({section} type {spec!r} needs it)")
+        value = copy.deepcopy(p.default)
+        if value is None:
+            return None
+    elif p.kind == "number":
+        value = r.number(key, value, positive=p.positive, minimum=p.minimum, allow_inf=p.allow_inf)
+    elif p.kind == "integer":
+        value = r.count(key, value)
+    elif p.kind == "flag":
+        value = r.flag(key, value)
+    elif p.kind == "string":
+        value = r.string(key, value)
+    elif p.kind == "choice":
+        value = r.string(key, value, p.choices)
+    elif p.kind == "mapping":
+        if not isinstance(value, Mapping):
+            raise r.error(key, f"expected a mapping, got {kind(value)}")
+        value = {str(k): copy.deepcopy(v) for k, v in value.items()}
+    elif p.kind == "numbers":
+        if not isinstance(value, list):
+            raise r.error(key, f"expected a list of numbers, got {kind(value)}")
+        value = [r.number(key, v, allow_inf=p.allow_inf) for v in value]
+    elif p.kind == "path":
+        value = str((base / r.string(key, value)).resolve())
+    if p.resolve is not None:
+        with located(r, key):
+            value = p.resolve(value)
+    return value
+
+
+def build_agent(section: AgentSection, ctx: AgentContext, r: Reader, what: str) -> Any:
+    """``cls.from_config(ctx, params)``; a user's class failing is reported at ``<what>.type``.
+
+    Raises:
+        ConfigError: What ``from_config`` raised on purpose (already located), a
+            PinfollowError (at ``<what>.type``), or for a user's class any exception.
+    """
+    cls = section.cls
+    try:
+        agent = cls.from_config(ctx, section.params)
+    except ConfigError:
+        raise
+    except PinfollowError as exc:
+        raise r.error(f"{what}.type", f"{section.resolved['type']}: {exc}") from exc
+    except Exception as exc:
+        if not section.plugin:
+            raise
+        raise r.error(
+            f"{what}.type",
+            f"building {section.resolved['type']} failed: {type(exc).__name__}: {exc}",
+        ) from exc
+    return agent
+
+
+def _context(
+    r: Reader,
+    problem: Problem,
+    damping: Damping,
+    dt: float,
+    base: Path,
+    section: str,
+    sec: Mapping[str, Any],
+    follower: Follower | None = None,
+) -> tuple[AgentContext, dict[str, Any]]:
+    """The build context of an agent section, and its ``weights`` by joint name."""
+    over = joint_weights(r, f"{section}.weights", sec.get("weights"), problem.active)
+    weights = problem.weight_vector(r, f"{section}.weights", over)
+    ctx = AgentContext(
+        model=problem.model,
+        partition=problem.partition,
+        task=problem.task,
+        posture=problem.posture,
+        weights=weights,
+        weights_by_name={**problem.weights, **over},
+        reference=problem.reference,
+        posture_gains=problem.posture_gains,
+        gain=problem.gain,
+        damping=damping,
+        dt=dt,
+        base_dir=base,
+        file=r.file,
+        section=section,
+        follower=follower,
+    )
+    return ctx, over
+
+
 def build_follower(
-    r: Reader, problem: Problem, damping: Damping
+    r: Reader, problem: Problem, damping: Damping, *, dt: float, base: Path
 ) -> tuple[Follower, dict[str, Any]]:
     """``follower:`` → the follower agent and its resolved section.
 
     Raises:
-        ConfigError: An unknown type, a non-positive α, an initial estimate of the
-            wrong size, a malformed synergy, invalid weights.
+        ConfigError: An unknown type or key, an import path that cannot be used, a
+            value its declaration refuses, invalid weights.
     """
-    fol = r.section("follower")
-    ftype = r.string(
-        "follower.type", r.get("follower", "type", "intent-filter", cfg=fol), list(FOLLOWER_TYPES)
-    )
-    over = joint_weights(r, "follower.weights", fol.get("weights"), problem.active)
-    weights = problem.weight_vector(r, "follower.weights", over)
-    p = problem
-    resolved: dict[str, Any] = {"type": ftype}
-    v0 = _initial_estimate(r, fol, p.task.dim, resolved)
-    if ftype in ALPHA_TYPES:
-        alpha = r.number(
-            "follower.alpha", r.get("follower", "alpha", DEFAULT_ALPHA, cfg=fol), positive=True
-        )
-        resolved["alpha"] = alpha
-        follower: Follower = IntentFilterFollower(
-            p.model,
-            p.partition,
-            p.task,
-            p.posture,
-            weights,
-            alpha,
-            use_synergy=ftype != "nullspace-only",
-            use_nullspace=ftype != "synergy-only",
-            damping=damping,
-            v_F0=v0,
-        )
-    elif ftype == "centralized":
-        follower = CentralizedFollower(
-            p.model, p.partition, p.task, p.posture, weights, p.gain, damping=damping
-        )
-    elif ftype == "fixed":
-        follower = FixedFollower(p.model, p.partition, p.task, p.posture)
-    else:  # linear-synergy
-        S = _synergy_matrix(r, fol.get("synergy"), p.partition)
-        resolved["synergy"] = copy.deepcopy(dict(fol["synergy"]))
-        follower = LinearSynergyFollower(p.model, p.partition, p.task, p.posture, S)
-    for key in ("alpha", "synergy"):  # kept for a later change of type
-        if fol.get(key) is not None and key not in resolved:
-            resolved[key] = copy.deepcopy(fol[key])
-    resolved["weights"] = over
+    sec = r.section("follower")
+    agent = agent_type(r, "follower", sec, FOLLOWERS, DEFAULT_FOLLOWER, base)
+    ctx, over = _context(r, problem, damping, dt, base, "follower", sec)
+    read_parameters(r, "follower", sec, agent, base)
+    follower = build_agent(agent, ctx, r, "follower")
+    if not isinstance(follower, Follower):
+        raise r.error("follower.type", f"from_config returned {type(follower).__name__}")
+    resolved = {**agent.resolved, "weights": over}
     return follower, resolved
-
-
-def _initial_estimate(
-    r: Reader, fol: Mapping[str, Any], dim: int, resolved: dict[str, Any]
-) -> np.ndarray | None:
-    """``follower.initial_estimate``: v_F at t = 0 [m/s] (``None``: zero)."""
-    v0 = fol.get("initial_estimate")
-    if v0 is None:
-        return None
-    if not isinstance(v0, list) or len(v0) != dim:
-        raise r.error("follower.initial_estimate", f"expected {dim} numbers, got {kind(v0)}")
-    out = np.array([r.number("follower.initial_estimate", v) for v in v0])
-    resolved["initial_estimate"] = out.tolist()
-    return out
-
-
-def _synergy_matrix(r: Reader, value: Any, partition: JointPartition) -> np.ndarray:
-    """``follower.synergy``: {follower joint: {leader joint: coefficient}} → S."""
-    S = np.zeros((partition.n_follower, partition.n_leader))
-    spec = r.mapping("follower.synergy", value)
-    if not spec:
-        raise r.error(
-            "follower.synergy", "linear-synergy needs a synergy, e.g. {elbow: {shoulder: 1.0}}"
-        )
-    fol_names, lead_names = partition.follower_names, partition.leader_names
-    for fname, row in spec.items():
-        key = f"follower.synergy.{fname}"
-        if fname not in fol_names:
-            raise r.error(
-                key,
-                f"not a follower joint.{suggest(fname, fol_names)} "
-                f"Follower joints: {', '.join(fol_names)}",
-            )
-        i = fol_names.index(fname)
-        for lname, coef in r.mapping(key, row).items():
-            if lname not in lead_names:
-                raise r.error(
-                    f"{key}.{lname}",
-                    f"not a leader joint.{suggest(lname, lead_names)} "
-                    f"Leader joints: {', '.join(lead_names)}",
-                )
-            S[i, lead_names.index(lname)] = r.number(f"{key}.{lname}", coef)
-    if partition.n_follower != len(fol_names) or partition.n_leader != len(lead_names):
-        raise r.error("follower.synergy", "a synergy by joint name needs one-coordinate joints")
-    return S
 
 
 @dataclass
@@ -153,7 +275,7 @@ class LeaderSection:
         initial: Initial values by joint name the leader imposes (a recording's start).
     """
 
-    leader: Any
+    leader: Leader
     follower: Follower
     resolved: dict[str, Any]
     initial: dict[str, float] = field(default_factory=dict)
@@ -164,155 +286,49 @@ def build_leader(
     problem: Problem,
     damping: Damping,
     follower: Follower,
-    ftype: str,
     *,
     base: Path,
     dt: float,
 ) -> LeaderSection:
-    """``leader:`` → the leader agent (``paper``, ``simulated-human`` or ``recorded``).
+    """``leader:`` → the leader agent (``paper``, ``simulated-human``, ``recorded`` …).
 
     Args:
         r: The config's reader.
         problem: Partition, task, posture and weights.
         damping: Damping of the inverses near singularities.
         follower: The configured follower (an ``aware`` leader plans with its synergy).
-        ftype: The follower's type.
-        base: Folder that ``leader.recording`` is relative to.
+        base: Folder that relative paths (``leader.recording``) start from.
         dt: The simulation's time step [s].
 
     Raises:
-        ConfigError: An unknown type or assumption, invalid weights, participant or
-            recording.
+        ConfigError: An unknown type or key, invalid weights, participant or recording.
     """
-    lead = r.section("leader", required=False)
-    ltype = r.string("leader.type", r.get("leader", "type", "paper", cfg=lead), LEADER_TYPES)
-    assumes = r.string(
-        "leader.assumes", r.get("leader", "assumes", "paper", cfg=lead), LEADER_ASSUMPTIONS
+    sec = r.section("leader", required=False)
+    agent = agent_type(r, "leader", sec, LEADERS, DEFAULT_LEADER, base)
+    ctx, over = _context(r, problem, damping, dt, base, "leader", sec, follower)
+    read_parameters(r, "leader", sec, agent, base)
+    leader = build_agent(agent, ctx, r, "leader")
+    if not isinstance(leader, Leader):
+        raise r.error("leader.type", f"from_config returned {type(leader).__name__}")
+    resolved: dict[str, Any] = {**agent.resolved, "weights": over}
+    return LeaderSection(
+        leader, leader.follower_for(follower), resolved, dict(leader.initial_positions())
     )
-    over = joint_weights(r, "leader.weights", lead.get("weights"), problem.active)
-    weights = problem.weight_vector(r, "leader.weights", over)
-    synergy = (
-        follower.linear_map() if assumes == "aware" and hasattr(follower, "linear_map") else None
-    )
-    resolved: dict[str, Any] = {"type": ltype, "assumes": assumes, "weights": over}
-    if ltype == "recorded":
-        return _recorded_leader(r, lead, problem, follower, base, dt, resolved)
-    if ltype == "simulated-human":
-        return _simulated_human(
-            r, lead, problem, damping, follower, ftype, over, synergy, resolved, dt
-        )
-    p = problem
-    leader = PaperLeader(
-        p.model, p.partition, p.task, p.posture, weights, p.gain, synergy=synergy, damping=damping
-    )
-    return LeaderSection(leader, follower, resolved)
 
 
-def _recorded_leader(
-    r: Reader,
-    lead: Mapping[str, Any],
-    problem: Problem,
-    follower: Follower,
-    base: Path,
-    dt: float,
-    resolved: dict[str, Any],
-) -> LeaderSection:
-    """``leader.type: recorded``: replays ``leader.recording``, which also sets q0 of its joints."""
-    model, partition = problem.model, problem.partition
-    rec = r.string("leader.recording", r.get("leader", "recording", cfg=lead))
-    path = (base / rec).resolve()
-    for name in partition.leader_names:
-        joint = model.joints[model.getJointId(name)]
-        if joint.nq != 1 or joint.nv != 1:
-            raise r.error("leader.recording", f"joint {name!r} has more than one coordinate")
-    with located(r, "leader.recording"):
-        times, angles = read_recording(path, partition.leader_names)
-        leader = RecordedLeader(partition, times, angles, dt)
-    start = leader.position(0.0)
-    initial = {
-        name: float(value) for name, value in zip(partition.leader_names, start, strict=True)
-    }
-    resolved["recording"] = str(path)
-    return LeaderSection(leader, follower, resolved, initial)
+def warn_conditions(follower: Follower, gain: float, gains: np.ndarray, file: str | None) -> None:
+    """Warn where the follower breaks an assumption of the paper's analysis.
 
-
-def _simulated_human(
-    r: Reader,
-    lead: Mapping[str, Any],
-    problem: Problem,
-    damping: Damping,
-    follower: Follower,
-    ftype: str,
-    over: Mapping[str, Any],
-    synergy: np.ndarray | None,
-    resolved: dict[str, Any],
-    dt: float,
-) -> LeaderSection:
-    """``leader.type: simulated-human``: a participant model of ``leader.participant``.
-
-    With a centralized follower this is condition HC: the participant moves every
-    joint itself, and the follower joints just carry out its command.
-    """
-    p = problem
-    with located(r, "leader.participant"):
-        values = r.mapping("leader.participant", lead.get("participant") or {})
-        participant = Participant.from_mapping(
-            {k: v for k, v in values.items() if v is not None}  # null: the default
-        )
-        r.only_active("leader.participant.weights", participant.weights, p.active)
-        weights = p.weight_vector(r, "leader.participant", {**over, **participant.weights})
-        human_posture = posture_from_names(
-            p.model, p.reference, {**p.posture_gains, **participant.posture_gains}
-        )
-        mode = "all" if ftype == "centralized" else ("aware" if synergy is not None else "paper")
-        leader = SimulatedHuman(
-            p.model,
-            p.partition,
-            p.task,
-            human_posture,
-            weights,
-            participant.gain or p.gain,
-            participant,
-            mode=mode,
-            synergy=synergy,
-            damping=damping,
-            dt=dt,
-        )
-        if mode == "all":
-            follower = ParticipantJoints(p.model, p.partition, p.task, human_posture, leader)
-    resolved["participant"] = participant.to_mapping()
-    return LeaderSection(leader, follower, resolved)
-
-
-def warn_conditions(
-    ftype: str, alpha: float | None, gain: float, gains: np.ndarray, file: str | None
-) -> None:
-    """Warn when α ≤ γ or α ≤ max(K): the paper's sufficient condition for convergence fails.
-
-    Called by the scenario builder, so that the warning points at its caller.
+    For the intent filter: α ≤ γ or α ≤ max(K), the paper's sufficient condition for
+    convergence fails (:meth:`pinfollow.Follower.assumption_warnings`). Called by the
+    scenario builder, so that the warning points at its caller.
 
     Args:
-        ftype: The follower's type (only ``intent-filter`` and ``synergy-only`` warn).
-        alpha: The follower's α [1/s].
+        follower: The configured follower.
         gain: γ of the task [1/s].
         gains: K of the active joints [1/s].
         file: The config file, named in the message.
     """
-    if ftype not in ("intent-filter", "synergy-only") or alpha is None:
-        return
-    k_max = float(gains.max()) if gains.size else 0.0
     where = f"{file}: " if file else ""
-    if alpha <= gain:
-        warnings.warn(
-            f"{where}follower.alpha = {alpha:g} <= task.gain = {gain:g}: the paper's "
-            "sufficient condition for stable tracking (alpha > gamma) does not hold",
-            PinfollowWarning,
-            stacklevel=3,
-        )
-    if alpha <= k_max:
-        warnings.warn(
-            f"{where}follower.alpha = {alpha:g} <= max posture gain = {k_max:g}: the paper's "
-            "sufficient condition (alpha > K) does not hold",
-            PinfollowWarning,
-            stacklevel=3,
-        )
+    for message in follower.assumption_warnings(gain, gains):
+        warnings.warn(f"{where}{message}", PinfollowWarning, stacklevel=3)

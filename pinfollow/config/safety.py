@@ -2,25 +2,26 @@
 
 from __future__ import annotations
 
-import math
+import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from ..conditioning import DEFAULT_STALL_WINDOW
+from ..controller import Controller
 from ..errors import PinfollowError
-from ..followers import Follower
-from ..guard import SATURATION_STRATEGIES, GuardedFollower, GuardSettings
+from ..followers.base import Follower
+from ..guard import DEFAULT_MAX_FAULTS, SATURATION_STRATEGIES, Guard, GuardSettings
 from ..limits import JointLimits, joint_limits
 from ..noise import MeasurementModel
 from ..partition import JointPartition
 from .reader import Reader, kind
 
-#: Default of ``guard.max_consecutive_faults``: the first faulty measurement raises, as a
-#: bare follower's check does; hardware loops that should ride out a dropped sample set
-#: it to a few ticks.
-DEFAULT_MAX_FAULTS = 0
+#: The defaults of ``guard:`` and ``limits.saturation``: those of :class:`GuardSettings`.
+GUARD_DEFAULTS: dict[str, Any] = {
+    f.name: f.default for f in dataclasses.fields(GuardSettings) if f.name != "nominal_dt"
+}
+__all__ = ["DEFAULT_MAX_FAULTS", "GUARD_DEFAULTS", "MEASUREMENT_KEYS"]
 #: Keys of ``simulation.measurement`` (the simulated task-velocity sensor).
 MEASUREMENT_KEYS = ("noise", "bias", "delay", "dropout", "seed")
 
@@ -41,7 +42,7 @@ def build_limits(
     enabled = r.flag("limits.enabled", r.get("limits", "enabled", True, cfg=sec))
     saturation = r.string(
         "limits.saturation",
-        r.get("limits", "saturation", "redistribute", cfg=sec),
+        r.get("limits", "saturation", GUARD_DEFAULTS["saturation"], cfg=sec),
         SATURATION_STRATEGIES,
     )
     active = partition.leader_names + partition.follower_names
@@ -103,8 +104,8 @@ def build_guard(
     partition: JointPartition,
     dt: float,
     saturation: str,
-) -> tuple[Follower, dict[str, Any]]:
-    """``guard:`` wraps the follower in a :class:`GuardedFollower` (unless disabled).
+) -> tuple[Controller, dict[str, Any]]:
+    """``guard:`` → the follower's controller: behind a :class:`Guard` unless disabled.
 
     Args:
         r: The config's reader.
@@ -115,41 +116,35 @@ def build_guard(
         saturation: ``limits.saturation``, validated.
 
     Returns:
-        The (guarded) follower and the resolved ``guard`` section.
+        The controller (a :class:`Guard`, or a plain :class:`Controller` with the guard
+        disabled) and the resolved ``guard`` section.
     """
     sec = r.section("guard", required=False)
 
-    def value(key: str, default: Any) -> Any:
-        return r.get("guard", key, default, cfg=sec)
+    def value(key: str) -> Any:
+        return r.get("guard", key, GUARD_DEFAULTS.get(key, True), cfg=sec)
 
-    enabled = r.flag("guard.enabled", value("enabled", True))
-    n_faults = r.count(
-        "guard.max_consecutive_faults", value("max_consecutive_faults", DEFAULT_MAX_FAULTS)
-    )
+    enabled = r.flag("guard.enabled", value("enabled"))
+    n_faults = r.count("guard.max_consecutive_faults", value("max_consecutive_faults"))
     speed = sec.get("max_task_speed")
     settings = GuardSettings(
         nominal_dt=dt,
-        max_dt_factor=r.number("guard.max_dt_factor", value("max_dt_factor", 5.0), minimum=1.0),
+        max_dt_factor=r.number("guard.max_dt_factor", value("max_dt_factor"), minimum=1.0),
         max_consecutive_faults=n_faults,
         range_tolerance=r.number(
-            "guard.range_tolerance",
-            value("range_tolerance", math.inf),
-            minimum=0.0,
-            allow_inf=True,
+            "guard.range_tolerance", value("range_tolerance"), minimum=0.0, allow_inf=True
         ),
         max_task_speed=None
         if speed is None
         else r.number("guard.max_task_speed", speed, positive=True, allow_inf=True),
         task_speed_factor=r.number(
-            "guard.task_speed_factor", value("task_speed_factor", 2.0), minimum=1.0
+            "guard.task_speed_factor", value("task_speed_factor"), minimum=1.0
         ),
         singular_threshold=r.number(
-            "guard.singular_threshold", value("singular_threshold", 1e-3), minimum=0.0
+            "guard.singular_threshold", value("singular_threshold"), minimum=0.0
         ),
         saturation=saturation,
-        stall_window=r.number(
-            "guard.stall_window", value("stall_window", DEFAULT_STALL_WINDOW), positive=True
-        ),
+        stall_window=r.number("guard.stall_window", value("stall_window"), positive=True),
     )
     resolved = {
         "enabled": enabled,
@@ -162,9 +157,9 @@ def build_guard(
         "stall_window": settings.stall_window,
     }
     if not enabled:
-        return follower, resolved
+        return Controller(follower), resolved
     limits = None if observed is None else _follower_limits(observed, partition.n_leader)
-    return GuardedFollower(follower, settings, limits=limits, observed=observed), resolved
+    return Guard(follower, settings, limits=limits, observed=observed), resolved
 
 
 def _follower_limits(observed: JointLimits, n_leader: int) -> JointLimits:

@@ -1,4 +1,10 @@
-"""The sections and keys a config may have; anything else is rejected with a suggestion."""
+"""The sections and keys a config may have; anything else is rejected with a suggestion.
+
+The keys of ``follower:`` and ``leader:`` come from the agent classes' declarations: the
+keys every agent has, then every parameter a built-in type declares. A section whose
+``type`` is an import path (a user's class) is checked by the agent builder instead,
+against that class's own declaration.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +12,22 @@ from collections.abc import Mapping
 from typing import Any
 
 from ..errors import ConfigError, suggest
+from ..followers.registry import FOLLOWER_KEYS, FOLLOWERS
+from ..leaders.registry import LEADER_KEYS, LEADERS
+from ..parameters import SCHEMA_TYPES
+from ..registry import TypeRegistry, declared_parameters, is_import_path
+
+_COMMON_TYPES = {"type": str, "weights": dict, "module_path": list}
+
+
+def agent_keys(registry: TypeRegistry[Any], common: tuple[str, ...]) -> dict[str, Any]:
+    """The keys of an agent section and their YAML types, from the declarations."""
+    keys: dict[str, Any] = {k: _COMMON_TYPES[k] for k in common}
+    for cls in registry.types().values():
+        for p in declared_parameters(cls):
+            keys.setdefault(p.name, SCHEMA_TYPES[p.kind])
+    return keys
+
 
 #: Allowed keys per section (None: the section is a free mapping by joint name).
 SCHEMA: dict[str, dict[str, Any] | None] = {
@@ -23,20 +45,8 @@ SCHEMA: dict[str, dict[str, Any] | None] = {
     "task": {"frame": str, "axes": list, "gain": float, "targets": list, "target_duration": float},
     "posture": {"reference": dict, "gains": dict},
     "weights": None,
-    "leader": {
-        "type": str,
-        "assumes": str,
-        "weights": dict,
-        "participant": dict,
-        "recording": str,
-    },
-    "follower": {
-        "type": str,
-        "alpha": float,
-        "weights": dict,
-        "synergy": dict,
-        "initial_estimate": list,
-    },
+    "leader": agent_keys(LEADERS, LEADER_KEYS),
+    "follower": agent_keys(FOLLOWERS, FOLLOWER_KEYS),
     "simulation": {
         "dt": float,
         "duration": float,
@@ -80,6 +90,9 @@ def check_keys(cfg: Mapping[str, Any], file: str | None) -> None:
         keys = SCHEMA[sec]
         if keys is None or not isinstance(value, Mapping):
             continue
+        if sec in ("follower", "leader") and isinstance(value.get("type"), str):
+            if is_import_path(value["type"]):  # a user's class: its builder checks the keys
+                continue
         for key in value:
             if key not in keys:
                 raise ConfigError(

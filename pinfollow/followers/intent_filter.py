@@ -1,0 +1,252 @@
+"""The proposed follower (PC): the intent filter of eq. 6, lines 2–3."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from .. import kernels
+from ..errors import PinfollowError
+from ..inverse import DEFAULT_DAMPING, Damping, WeightedInverse
+from ..kinematics import compiled_plan
+from ..parameters import AgentContext, Parameter
+from ..partition import JointPartition
+from ..posture import Posture
+from ..task import FrameTask
+from .base import Follower
+
+_F64 = np.dtype(np.float64)
+
+#: Default α [1/s].
+DEFAULT_ALPHA = 10.0
+
+ALPHA = Parameter(
+    "alpha",
+    "number",
+    "α, the rate of the intent estimate `v̇_F = −α (v_F − ẋ)` (eq. 6 line 3) [1/s].",
+    default=DEFAULT_ALPHA,
+    positive=True,
+)
+INITIAL_ESTIMATE = Parameter(
+    "initial_estimate",
+    "numbers",
+    "`v_F` at t = 0, m numbers [m/s].",
+    default=None,
+    default_doc="zeros",
+)
+
+
+def estimate_step(alpha: float, dt: float) -> float:
+    """The Euler step ``a`` of ``v_F ← v_F − a (v_F − ẋ)``: ``a = min(α·dt, 1)``.
+
+    Explicit Euler of eq. 6 line 3 is ``a = α·dt``, unstable for α·dt > 2 (a late tick, a
+    coarse loop); capped at 1, ``v_F`` stays between its last value and ``ẋ``, so the
+    command stays bounded for any ``dt``. The compiled tick
+    (:func:`pinfollow.kernels.intent_filter_step`) applies the same rule.
+    """
+    a = dt * alpha
+    return 1.0 if a > 1.0 else a
+
+
+class IntentFilterFollower(Follower):
+    """Eq. 6 lines 2–3: synergy and null-space terms with the intent estimate ``v_F``.
+
+    ``v̇_F = −α (v_F − ẋ)`` (explicit Euler over the last tick, step ``min(α·dt, 1)``:
+    :func:`estimate_step`), then ``q̇_F = J_F# v_F + N_F q̂̇`` with the follower's own W.
+    With ``use_synergy=False`` the estimate is held at zero (PC-N); with
+    ``use_nullspace=False`` the posture term is dropped (PC-S).
+
+    Args:
+        model: The Pinocchio model.
+        partition: Leader and follower joints.
+        task: The task frame and axes.
+        posture: q̂ and K (eq. 3).
+        weights: The follower's assumption of W over the active joints (n,).
+        alpha: α, the estimation rate [1/s], > 0.
+        use_synergy: Update the estimate from ``ẋ`` (``False``: PC-N).
+        use_nullspace: Add the posture term (``False``: PC-S).
+        damping: Damping near singular tasks.
+        v_F0: Initial estimate (m,) [m/s].
+        fast: Use the compiled kernel (:mod:`pinfollow.kernels`): ``None`` when it
+            applies and numba is installed, ``False`` never, ``True`` or raise.
+
+    Attributes:
+        compiled: The compiled tick's plan, or ``None`` (the plain NumPy path).
+    """
+
+    type_name = "intent-filter"
+    condition = "PC"
+    parameters = (ALPHA, INITIAL_ESTIMATE)
+
+    def __init__(
+        self,
+        model: pin.Model,
+        partition: JointPartition,
+        task: FrameTask,
+        posture: Posture,
+        weights: np.ndarray,
+        alpha: float,
+        *,
+        use_synergy: bool = True,
+        use_nullspace: bool = True,
+        damping: Damping = DEFAULT_DAMPING,
+        v_F0: np.ndarray | None = None,
+        fast: bool | None = None,
+    ):
+        super().__init__(model, partition, task, posture, v_F0)
+        if isinstance(alpha, bool) or not (alpha > 0 and np.isfinite(alpha)):
+            raise PinfollowError(f"alpha must be a positive number; got {alpha!r}")
+        self.alpha = float(alpha)
+        self.use_synergy = use_synergy
+        self.use_nullspace = use_nullspace
+        self.inverse = WeightedInverse(weights, damping)
+        if not use_synergy:
+            self.v_F0 = np.zeros(task.dim)
+            self.v_F = self.v_F0.copy()
+        self._active = partition.active_idx
+        self._follower = partition.follower_slice
+        self._x_shape = (task.dim,)
+        self.compiled = self._compiled_plan(fast)
+
+    @classmethod
+    def from_config(cls, ctx: AgentContext, params: Mapping[str, Any]) -> Follower:
+        """The follower with ``follower.alpha``, ``follower.initial_estimate`` and its weights."""
+        v0 = params["initial_estimate"]
+        if v0 is not None and len(v0) != ctx.task.dim:
+            raise ctx.error(
+                "initial_estimate",
+                f"expected {ctx.task.dim} numbers (one per task axis), got a list of {len(v0)}",
+            )
+        return cls(
+            ctx.model, ctx.partition, ctx.task, ctx.posture, ctx.weights, params["alpha"],
+            damping=ctx.damping, v_F0=None if v0 is None else np.array(v0, dtype=float),
+        )  # fmt: skip
+
+    def _compiled_plan(self, fast: bool | None) -> kernels.TickPlan | None:
+        """The compiled tick's arrays (:mod:`pinfollow.kernels`), or ``None`` (plain path)."""
+        if fast is False:
+            return None
+        plan = compiled_plan(
+            self.inverse, self.task.axis_index, self._active,
+            np.arange(self.partition.n_leader, self.partition.n_active),
+            self.posture if self.use_nullspace else None,
+            alpha=self.alpha, use_synergy=self.use_synergy,
+        )  # fmt: skip
+        if plan is None and fast:
+            raise PinfollowError(
+                "the compiled path needs numba, positive finite weights and m <= 3"
+            )
+        return plan
+
+    # -- declared hooks --------------------------------------------------------------------
+
+    @property
+    def weights(self) -> np.ndarray:  # noqa: D102 (see Follower)
+        return self.inverse.weights
+
+    @property
+    def last_sigma(self) -> float:
+        """σ of the last tick: smallest eigenvalue of ``JW⁻¹Jᵀ`` (task conditioning)."""
+        plan = self.compiled
+        return plan.sigma if plan is not None else self.inverse.last_sigma
+
+    @property
+    def last_damping(self) -> float:
+        """λ² of the last tick: the damping added near a singular task (0 away from it)."""
+        plan = self.compiled
+        return plan.damping if plan is not None else self.inverse.last_damping
+
+    def fused_tick(self) -> kernels.TickPlan | None:
+        """The compiled plan, when this class's :meth:`step` is the kernel's tick.
+
+        A subclass that overrides :meth:`step` (or a posture velocity computed in Python,
+        ``HAT_GIVEN``) runs its own step instead.
+        """
+        plan = self.compiled
+        if plan is None or plan.hat_mode == kernels.HAT_GIVEN:
+            return None
+        if type(self).step is not IntentFilterFollower.step:
+            return None
+        return plan
+
+    def assumption_warnings(self, gain: float, posture_gains: np.ndarray) -> list[str]:
+        """α ≤ γ or α ≤ max(K): the paper's sufficient condition for convergence fails."""
+        if not self.use_synergy:  # PC-N: no estimate to converge
+            return []
+        out = []
+        k_max = float(posture_gains.max()) if posture_gains.size else 0.0
+        if self.alpha <= gain:
+            out.append(
+                f"follower.alpha = {self.alpha:g} <= task.gain = {gain:g}: the paper's "
+                "sufficient condition for stable tracking (alpha > gamma) does not hold"
+            )
+        if self.alpha <= k_max:
+            out.append(
+                f"follower.alpha = {self.alpha:g} <= max posture gain = {k_max:g}: the "
+                "paper's sufficient condition (alpha > K) does not hold"
+            )
+        return out
+
+    # -- the tick --------------------------------------------------------------------------
+
+    def update_estimate(self, xdot: np.ndarray, dt: float) -> None:
+        """``v_F ← v_F − a·(v_F − ẋ)``, ``a = min(α·dt, 1)``: eq. 6 line 3 (in place)."""
+        if self.use_synergy:
+            self.v_F -= estimate_step(self.alpha, dt) * (self.v_F - xdot)
+
+    def step(self, q, xdot, dt, qdot=None):  # noqa: D102 (documented in Follower)
+        plan = self.compiled
+        if plan is None:
+            return self.step_plain(q, xdot, dt)
+        if not (
+            type(dt) is float
+            and type(q) is np.ndarray
+            and q.dtype is _F64
+            and q.shape == self.kinematics.q_shape
+            and (
+                xdot is None
+                or (type(xdot) is np.ndarray and xdot.dtype is _F64 and xdot.shape == self._x_shape)
+            )
+        ):
+            q, xdot, dt = self.check_measurement(q, xdot, dt)
+        J6 = pin.computeFrameJacobian(
+            self.model, self.kinematics.data, q, self.task.frame_id, pin.LOCAL_WORLD_ALIGNED
+        )
+        if plan.hat_mode == kernels.HAT_GIVEN:
+            plan.set_hat(self.posture.velocity(q)[self._active])
+        observed = xdot is not None
+        status = kernels.intent_filter_step(
+            J6, q, xdot if observed else plan.zeros_m, observed, dt, self.v_F,
+            plan.fbuf, plan.ibuf, plan.out,
+        )  # fmt: skip
+        if status == kernels.OK:
+            return plan.out.copy()
+        if status == kernels.BAD_MEASUREMENT:
+            self.check_measurement(q, xdot, dt)
+        # exactly singular and undamped: the plain solve (pseudo-inverse); v_F is updated
+        qdot_F = self._command(q)
+        plan.fbuf[kernels.F_SIGMA] = self.inverse.last_sigma
+        plan.fbuf[kernels.F_LAMBDA2] = self.inverse.last_damping
+        return qdot_F
+
+    def step_plain(self, q: Any, xdot: Any, dt: Any) -> np.ndarray:
+        """:meth:`step` in plain NumPy: the reference the compiled kernel is tested against."""
+        q, xdot, dt = self.check_measurement(q, xdot, dt)
+        if xdot is not None:
+            self.update_estimate(xdot, dt)
+        return self._command(q)
+
+    def _command(self, q: np.ndarray) -> np.ndarray:
+        """``q̇_F = J_F# v_F + N_F q̂̇`` at ``q`` with the current estimate (eq. 6 line 2)."""
+        _, J = self.kinematics.evaluate(q)
+        hat = self.posture.velocity(q)[self._active] if self.use_nullspace else None
+        return self.inverse.solve(J, self.v_F, hat)[self._follower]
+
+    def command_holding(self, q, J, held, held_velocity):  # noqa: D102 (see Follower)
+        hat = self.posture.velocity(q)[self._active] if self.use_nullspace else None
+        cols = self.partition.n_leader + np.asarray(held, dtype=np.intp)
+        out = self.inverse.solve_holding(J, self.v_F, hat, cols, held_velocity)
+        return out[self._follower]

@@ -1,0 +1,13 @@
+"""The leader types: built-in ones by name (found in this package), a user's by import path."""
+
+from __future__ import annotations
+
+from ..registry import TypeRegistry
+from .base import Leader
+
+#: Keys every ``leader:`` section has, whatever the type.
+LEADER_KEYS = ("type", "weights", "module_path")
+
+#: The leader types (:class:`~pinfollow.registry.TypeRegistry`): every class of a module of
+#: :mod:`pinfollow.leaders` that sets its own ``type_name``.
+LEADERS: TypeRegistry[Leader] = TypeRegistry(Leader, "pinfollow.leaders", "leader", LEADER_KEYS)
