@@ -83,8 +83,6 @@ class TaskKinematics:
         # J6 is a C-ordered 6 × nv array: one `take` of flat indices selects J = J6[rows][:, cols]
         self._flat = (task.axis_index[:, None] * model.nv + cols[None, :]).ravel()
         self._shape = (task.dim, cols.size)
-        #: The shape of a configuration of the model, (nq,).
-        self.q_shape = (model.nq,)
 
     def evaluate(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Task position (m,) and ``J`` over the active joints (m × n) at ``q``."""

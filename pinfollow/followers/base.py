@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import abc
 import inspect
+import math
 import numbers
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any, ClassVar
@@ -39,6 +40,8 @@ from ..task import FrameTask
 if TYPE_CHECKING:
     from .. import kernels
 
+_F64 = np.dtype(np.float64)
+
 #: The paper's conditions (section V), in the order of its figures.
 CONDITIONS = ("PC", "PC-S", "PC-N", "FE", "SS", "HC")
 
@@ -46,23 +49,30 @@ CONDITIONS = ("PC", "PC-S", "PC-N", "FE", "SS", "HC")
 def as_vector(name: str, value: Any, size: int) -> np.ndarray:
     """A measurement as a float array of ``size`` finite numbers.
 
-    Accepts any array-like of real numbers (an array, a list, a tuple).
+    Accepts any array-like of real numbers (an array, a list, a tuple); a float64 array
+    is returned as it is.
 
     Raises:
         MeasurementError: Not ``size`` real numbers, or not all finite.
     """
-    try:
-        arr = np.asarray(value)
-        if arr.dtype.kind not in "iuf":  # booleans, complex numbers, strings, objects
-            arr = np.asarray(value, dtype=float) if arr.dtype.kind == "O" else None
-        else:
-            arr = arr.astype(float, copy=False)
-    except (TypeError, ValueError):
-        arr = None
+    arr: np.ndarray | None
+    if type(value) is np.ndarray and value.dtype is _F64:
+        arr = value
+    else:
+        try:
+            arr = np.asarray(value)
+            if arr.dtype.kind in "iuf":
+                arr = arr.astype(float, copy=False)
+            elif arr.dtype.kind == "O":  # a list mixing ints, floats, numpy scalars
+                arr = np.asarray(value, dtype=float)
+            else:  # booleans, complex numbers, strings
+                arr = None
+        except (TypeError, ValueError):
+            arr = None
     if arr is None or arr.shape != (size,):
         shown = f"shape {arr.shape}" if arr is not None else f"{type(value).__name__} {value!r}"
         raise MeasurementError(f"{name} must be {size} finite numbers; got {shown}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise MeasurementError(f"{name} must be {size} finite numbers; got {arr.tolist()}")
     return arr
 
@@ -74,12 +84,12 @@ def as_tick(dt: Any) -> float:
         MeasurementError: ``dt`` is not a real number (a bool, a string, ``None``) or not
             positive and finite.
     """
-    if isinstance(dt, bool) or not isinstance(dt, numbers.Real):
+    if type(dt) is not float and (isinstance(dt, bool) or not isinstance(dt, numbers.Real)):
         raise MeasurementError(
             f"dt must be a positive number of seconds; got {type(dt).__name__} {dt!r}"
         )
     value = float(dt)
-    if not (value > 0 and np.isfinite(value)):
+    if not (value > 0 and math.isfinite(value)):
         raise MeasurementError(f"dt must be a positive number of seconds; got {dt!r}")
     return value
 

@@ -19,6 +19,12 @@ from ..task import FrameTask
 from .base import Follower
 
 _F64 = np.dtype(np.float64)
+# looked up once: the compiled tick is a few microseconds, each lookup tens of nanoseconds
+_ND = np.ndarray
+_frame_jacobian = pin.computeFrameJacobian
+_LWA = pin.LOCAL_WORLD_ALIGNED
+_intent_filter_step = kernels.intent_filter_step
+_OK, _HAT_GIVEN = kernels.OK, kernels.HAT_GIVEN
 
 #: Default α [1/s].
 DEFAULT_ALPHA = 10.0
@@ -108,7 +114,8 @@ class IntentFilterFollower(Follower):
             self.v_F = self.v_F0.copy()
         self._active = partition.active_idx
         self._follower = partition.follower_slice
-        self._x_shape = (task.dim,)
+        self._q_shape, self._x_shape = (model.nq,), (task.dim,)
+        self._data, self._frame_id = self.kinematics.data, task.frame_id
         self.compiled = self._compiled_plan(fast)
 
     @classmethod
@@ -201,28 +208,28 @@ class IntentFilterFollower(Follower):
         plan = self.compiled
         if plan is None:
             return self.step_plain(q, xdot, dt)
-        if not (
-            type(dt) is float
-            and type(q) is np.ndarray
-            and q.dtype is _F64
-            and q.shape == self.kinematics.q_shape
-            and (
-                xdot is None
-                or (type(xdot) is np.ndarray and xdot.dtype is _F64 and xdot.shape == self._x_shape)
-            )
+        # the compiled tick takes float64 arrays of the right size and a float dt; anything
+        # else is converted (or refused) first. Each check here is a sizeable part of a tick.
+        if (
+            type(dt) is not float
+            or type(q) is not _ND
+            or q.dtype is not _F64
+            or q.shape != self._q_shape
         ):
             q, xdot, dt = self.check_measurement(q, xdot, dt)
-        J6 = pin.computeFrameJacobian(
-            self.model, self.kinematics.data, q, self.task.frame_id, pin.LOCAL_WORLD_ALIGNED
-        )
-        if plan.hat_mode == kernels.HAT_GIVEN:
+        elif xdot is not None and (
+            type(xdot) is not _ND or xdot.dtype is not _F64 or xdot.shape != self._x_shape
+        ):
+            q, xdot, dt = self.check_measurement(q, xdot, dt)
+        J6 = _frame_jacobian(self.model, self._data, q, self._frame_id, _LWA)
+        if plan.hat_mode == _HAT_GIVEN:
             plan.set_hat(self.posture.velocity(q)[self._active])
         observed = xdot is not None
-        status = kernels.intent_filter_step(
+        status = _intent_filter_step(
             J6, q, xdot if observed else plan.zeros_m, observed, dt, self.v_F,
             plan.fbuf, plan.ibuf, plan.out,
         )  # fmt: skip
-        if status == kernels.OK:
+        if status == _OK:
             return plan.out.copy()
         if status == kernels.BAD_MEASUREMENT:
             self.check_measurement(q, xdot, dt)
