@@ -7,7 +7,12 @@ target sequence under every condition:
 * FE: the elbow is fixed (at its initial value, π/6 in the paper's protocol);
 * SS: a shoulder-elbow synergy ``q̇₃ = q̇₂``;
 * PC: the proposed follower (eq. 6); PC-S: without its null-space term;
-  PC-N: without its synergy term (``v_F = 0``).
+  PC-N: without its synergy term (``v_F = 0``);
+* and, when the config's own follower is none of these (a user's class named by its
+  import path, ``follower.type: package.module:Class``), that follower as one more
+  condition, named by its class's ``type_name`` or class name, run with the config's own
+  ``leader.assumes`` (default ``paper``). The paper's conditions then run without the
+  parameters only that class declares.
 
 In FE and SS the participant knows the condition and plans with it (the paper trained
 its participants on each condition): ``leader.assumes: aware``. The paper's four metrics
@@ -19,6 +24,7 @@ the same participant's HC value, with box plots like fig. 5.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import copy
 import csv
 import os
 import time
@@ -29,10 +35,12 @@ from typing import Any
 
 import numpy as np
 
-from .config import apply_overrides
+from .config import apply_overrides, follower_class
 from .errors import ConfigError, PinfollowError
 from .files import atomic_open
+from .followers.registry import FOLLOWERS
 from .human import Participant, draw_participants
+from .registry import declared_parameters
 from .sweep import read_config_source, run_points
 
 #: Config overrides of each condition of section V (the paper's order).
@@ -117,12 +125,47 @@ def _participant_base(cfg: Mapping[str, Any]) -> Participant:
         raise ConfigError(str(exc), key="leader.participant") from None
 
 
+def own_condition(
+    cfg: Mapping[str, Any], base_dir: str, file: str | None = None
+) -> tuple[str, dict[str, Any], list[str]] | None:
+    """The config's own follower as an extra condition, when it is none of the paper's.
+
+    Returns:
+        ``None`` for a follower that is a paper condition, else the condition's name (the
+        class's ``type_name``, or its class name), its overrides (with the values of the
+        parameters only that class declares), and those parameters' names (left out of
+        the paper's conditions).
+
+    Raises:
+        ConfigError: The follower type cannot be resolved, or its name is a paper condition's.
+    """
+    cls = follower_class(cfg, base_dir, file)
+    if cls.condition is not None:
+        return None
+    name = cls.__dict__.get("type_name") or cls.__name__
+    if name in CONDITIONS:
+        raise ConfigError(
+            f"the follower's name {name!r} is one of the paper's conditions; rename it",
+            key="follower.type",
+            file=file,
+        )
+    lead = cfg.get("leader") or {}
+    assumes = (lead.get("assumes") if isinstance(lead, Mapping) else None) or "paper"
+    overrides = {"follower.type": cfg["follower"]["type"], "leader.assumes": assumes}
+    builtin = FOLLOWERS.parameter_names()
+    own = [p.name for p in declared_parameters(cls) if p.name not in builtin]
+    for key in own:
+        if cfg["follower"].get(key) is not None:
+            overrides[f"follower.{key}"] = copy.deepcopy(cfg["follower"][key])
+    return name, overrides, own
+
+
 def run_experiment(
     config: str | os.PathLike[str] | Mapping[str, Any],
     *,
     participants: int = 10,
     seed: int = 0,
-    conditions: Sequence[str] = tuple(CONDITIONS),
+    conditions: Sequence[str] | None = None,
     spread: float = 0.3,
     executor: cf.Executor | None = None,
     jobs: int = 1,
@@ -138,7 +181,9 @@ def run_experiment(
             median one.
         participants: How many participants to draw.
         seed: Seed of the draw (same seed, same participants, same numbers).
-        conditions: Conditions to run (HC is always needed for the percentages).
+        conditions: Conditions to run (HC is always needed for the percentages); default:
+            the paper's, and the config's own follower when it is none of them
+            (:func:`own_condition`).
         spread: σ of the log of each participant's factors (see ``draw_participants``).
         executor: Where runs go (any ``concurrent.futures.Executor``).
         jobs: Workers of the default process pool.
@@ -147,19 +192,31 @@ def run_experiment(
         overrides: Overrides applied to every run (``--set``).
         progress: Progress bar on stderr (or a stream, or ``False``).
     """
-    unknown = [c for c in conditions if c not in CONDITIONS]
-    if unknown or "HC" not in conditions:
-        raise ConfigError(
-            f"conditions must include HC and be among {', '.join(CONDITIONS)}; got "
-            f"{', '.join(conditions)}"
-        )
     start = time.perf_counter()
     cfg, base = read_config_source(config, base_dir)
+    file = None if isinstance(config, Mapping) else str(config)
     # overrides first: they may change the median participant the others are drawn around
-    cfg = apply_overrides(cfg, overrides)
+    cfg = apply_overrides(cfg, overrides, file=file)
+    table: dict[str, dict[str, Any]] = {c: dict(o) for c, o in CONDITIONS.items()}
+    own = own_condition(cfg, base, file)
+    if own is not None:
+        name, own_overrides, own_keys = own
+        # the paper's followers do not take the class's own keys: they run from the config
+        # without them, and the class's condition puts them back
+        cfg = copy.deepcopy(cfg)
+        for key in own_keys:
+            cfg["follower"].pop(key, None)
+        table[name] = own_overrides
+    conditions = tuple(table) if conditions is None else tuple(conditions)
+    unknown = [c for c in conditions if c not in table]
+    if unknown or "HC" not in conditions:
+        raise ConfigError(
+            f"conditions must include HC and be among {', '.join(table)}; got "
+            f"{', '.join(conditions)}"
+        )
     people = draw_participants(participants, seed, _participant_base(cfg), spread)
     points = [
-        {**CONDITIONS[c], "leader.participant": p.to_mapping()} for c in conditions for p in people
+        {**table[c], "leader.participant": p.to_mapping()} for c in conditions for p in people
     ]
     result = run_points(
         cfg,

@@ -27,6 +27,7 @@ from .agents import (
     PinfollowWarning,
     build_follower,
     build_leader,
+    follower_class,
     warn_conditions,
 )
 from .model import build_robot
@@ -58,6 +59,7 @@ __all__ = [
     "apply_overrides",
     "build_scenario",
     "check_keys",
+    "follower_class",
     "dump_config",
     "load_config",
     "read_yaml",

@@ -332,3 +332,16 @@ def warn_conditions(follower: Follower, gain: float, gains: np.ndarray, file: st
     where = f"{file}: " if file else ""
     for message in follower.assumption_warnings(gain, gains):
         warnings.warn(f"{where}{message}", PinfollowWarning, stacklevel=3)
+
+
+def follower_class(
+    cfg: Mapping[str, Any], base_dir: str | Path, file: str | None = None
+) -> type[Follower]:
+    """The follower class a config names in ``follower.type`` (built-in or import path).
+
+    Raises:
+        ConfigError: An unknown type, or an import path that cannot be used.
+    """
+    r = Reader(cfg, file)
+    sec = r.section("follower")
+    return agent_type(r, "follower", sec, FOLLOWERS, DEFAULT_FOLLOWER, Path(base_dir)).cls
