@@ -13,9 +13,12 @@ the window's steps.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from .trajectory import Trajectory
+if TYPE_CHECKING:  # annotations only (trajectory -> metrics -> conditioning at run time)
+    from .trajectory import Trajectory
 
 #: Default length of the window at the end of each target's hold that is judged [s].
 DEFAULT_STALL_WINDOW = 2.0
@@ -24,7 +27,7 @@ DEFAULT_STALL_WINDOW = 2.0
 def conditioning_metrics(
     traj: Trajectory,
     threshold: float,
-    delta: float = 0.02,
+    delta: float,
     window: float = DEFAULT_STALL_WINDOW,
 ) -> dict[str, float]:
     """Conditioning figures of a run recorded with ``sigma_leader``/``sigma_task`` columns.
@@ -32,7 +35,7 @@ def conditioning_metrics(
     Args:
         traj: The run; without the columns the result is empty.
         threshold: σ below which the leader or the task counts as near-singular.
-        delta: Task tolerance δ [m].
+        delta: Task tolerance δ [m] (:data:`pinfollow.metrics.REACH_TOLERANCE`).
         window: Length of the judged end of each target's hold [s].
 
     Returns:

@@ -92,15 +92,15 @@ def key_table(section: str, registry: TypeRegistry[Any], common: Sequence[str]) 
         lines.append(f"| `{key}` | {kind} | {default} | every type | {doc} |")
     for name, p in _parameters(registry).items():
         users = ", ".join(f"`{t}`" for t in _users(registry, name))
-        lines.append(
-            f"| `{name}` | {p.type_doc()} | {p.default_text()} | {users} | {_md(p.doc)} |"
-        )
+        lines.append(f"| `{name}` | {p.type_doc()} | {p.default_text()} | {users} | {_md(p.doc)} |")
     return "\n".join(lines)
 
 
 def type_table(registry: TypeRegistry[Any], *, conditions: bool) -> str:
     """The table of the built-in types: name, (condition), parameters, what it does."""
-    head = "| type | condition | parameters | law |" if conditions else "| type | parameters | what |"
+    head = (
+        "| type | condition | parameters | law |" if conditions else "| type | parameters | what |"
+    )
     lines = [head, "|---|---|---|---|" if conditions else "|---|---|---|"]
     for name, cls in registry.types().items():
         params = ", ".join(f"`{n}`" for n in _names(cls)) or "—"
@@ -160,7 +160,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     fresh = render(text)
     if args.check:
         if fresh != text:
-            print(f"{args.file}: the agent tables are stale; run python -m pinfollow.docs_tables --write")
+            print(
+                f"{args.file}: the agent tables are stale; run python -m pinfollow.docs_tables --write"
+            )
             return 1
         print(f"{args.file}: the agent tables are up to date")
         return 0

@@ -1,6 +1,7 @@
 """The paper's metrics (section V; SPEC "Metrics") and errors against a reference run.
 
-For a run of duration ``T`` over ``G`` targets, with ``e = x − x_d`` and ``δ = 0.02 m``:
+For a run of duration ``T`` over ``G`` targets, with ``e = x − x_d`` and ``δ`` the reach
+tolerance (:data:`REACH_TOLERANCE`, 0.02 m):
 
 * ``mean_abs_q.<joint>`` = (1/T)∫|q| dt, ``mean_abs_qdot.<joint>`` = (1/T)∫|q̇| dt
   (the paper's "hip utilization" is the hip's ``mean_abs_q``; its table prints the q̇ form);
@@ -15,10 +16,15 @@ Integrals are left Riemann sums over the recorded steps: rows ``0 … K−2`` of
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
+from .conditioning import DEFAULT_STALL_WINDOW, conditioning_metrics
 from .errors import PinfollowError
-from .trajectory import Trajectory
+
+if TYPE_CHECKING:  # annotations only: a Trajectory's metrics() calls this module
+    from .trajectory import Trajectory
 
 #: Tolerance δ of the time-to-reach metric [m].
 REACH_TOLERANCE = 0.02
@@ -63,8 +69,6 @@ def compute_metrics(
         out[f"mean_abs_qdot.{col[5:]}"] = float(np.abs(traj.qdot[body, i]).sum() * dt / T)
     threshold = traj.info.get("singular_threshold")
     if threshold is not None:
-        from .conditioning import DEFAULT_STALL_WINDOW, conditioning_metrics
-
         window = float(traj.info.get("stall_window", DEFAULT_STALL_WINDOW))
         out.update(conditioning_metrics(traj, float(threshold), delta, window))
     return out

@@ -19,6 +19,11 @@ from pathlib import Path
 
 from .errors import ModelError, suggest
 
+#: Folder of the models that ship with pinfollow.
+BUNDLED_URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
+if not BUNDLED_URDF_DIR.is_dir():  # installed as a wheel: the data package pinfollow.urdf
+    BUNDLED_URDF_DIR = Path(__file__).resolve().parent / "urdf"
+
 #: Environment variable naming example-robot-data's ``robots`` folder.
 ENV_EXAMPLE_ROBOT_DATA = "PINFOLLOW_EXAMPLE_ROBOT_DATA"
 
@@ -138,8 +143,6 @@ def resolve_named_model(spec: str) -> Path:
     Raises:
         ModelError: When the source or the name is unknown, or the file is not installed.
     """
-    from .robot import BUNDLED_URDF_DIR
-
     source, _, name = spec.partition(":")
     if source == "bundled":
         path = BUNDLED_URDF_DIR / f"{name}.urdf"
@@ -176,8 +179,6 @@ def list_models() -> list[ModelInfo]:
 
     An example-robot-data model whose file is not installed is listed with ``path=None``.
     """
-    from .robot import BUNDLED_URDF_DIR
-
     out = [
         ModelInfo(spec=f"bundled:{p.stem}", source="bundled", name=p.stem, path=p.resolve())
         for p in sorted(BUNDLED_URDF_DIR.glob("*.urdf"))

@@ -169,7 +169,9 @@ class TypeRegistry(Generic[T]):
                 ) from None
         base = self.base
         if not isinstance(obj, type) or not issubclass(obj, base):  # type: ignore[arg-type]
-            what = f"the class {obj.__name__}" if isinstance(obj, type) else f"a {type(obj).__name__}"
+            what = (
+                f"the class {obj.__name__}" if isinstance(obj, type) else f"a {type(obj).__name__}"
+            )
             raise AgentTypeError(f"{spec} is {what}, not a subclass of pinfollow.{base.__name__}")
         if obj in self.types().values():  # a built-in type named by its import path
             return obj

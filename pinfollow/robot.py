@@ -22,16 +22,12 @@ import pinocchio as pin
 
 from .errors import ModelError, UnknownJointError
 from .frames import disambiguate_frames
+from .models import BUNDLED_URDF_DIR, package_dirs_for, resolve_named_model
 from .placement import place_base
 from .urdf_check import check_urdf_structure
 
 if TYPE_CHECKING:
     from .attach import Attachment
-
-#: Folder of the models that ship with pinfollow.
-BUNDLED_URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
-if not BUNDLED_URDF_DIR.is_dir():  # installed as a wheel: the data package pinfollow.urdf
-    BUNDLED_URDF_DIR = Path(__file__).resolve().parent / "urdf"
 
 
 @dataclass(frozen=True)
@@ -156,8 +152,6 @@ def resolve_urdf_path(
     """
     text = os.fspath(spec)
     if ":" in text and not Path(text).exists() and not re.match(r"^[A-Za-z]:[\\/]", text):
-        from .models import resolve_named_model
-
         return resolve_named_model(text)
     path = Path(text).expanduser()
     if not path.is_absolute() and base_dir is not None:
@@ -303,8 +297,6 @@ def default_package_dirs(urdf_path: Path) -> list[Path]:
     For ``.../robots/ur_description/urdf/ur5.urdf`` these are the URDF's folder and its
     ancestors up to four levels, which covers the usual ``NAME/urdf/file.urdf`` layouts.
     """
-    from .models import package_dirs_for
-
     parents = [urdf_path.parent, *list(urdf_path.parents)[1:5]]
     found = [p for p in parents if p.is_dir()]
     return found + [p for p in package_dirs_for(urdf_path) if p not in found]

@@ -18,6 +18,7 @@ import pinocchio as pin
 
 from .errors import PinfollowError
 from .files import atomic_open
+from .metrics import REACH_TOLERANCE, compute_metrics
 
 
 def coordinate_names(model: pin.Model, prefix: str, tangent: bool) -> list[str]:
@@ -171,8 +172,8 @@ class Trajectory:
             extra={h: data[:, col[h]].copy() for h in header if h not in known},
         )
 
-    def metrics(self, delta: float = 0.02, n_targets: int | None = None) -> dict[str, float]:
+    def metrics(
+        self, delta: float = REACH_TOLERANCE, n_targets: int | None = None
+    ) -> dict[str, float]:
         """The paper's metrics of this run (SPEC "Metrics"); see :mod:`pinfollow.metrics`."""
-        from .metrics import compute_metrics
-
         return compute_metrics(self, delta=delta, n_targets=n_targets)

@@ -1,0 +1,139 @@
+"""The package's import graph: no cycles, and the compiled kernels depend on nothing of ours.
+
+Every ``import`` statement of every module counts, at the top or inside a function (a
+lazy import is still a dependency), except those under ``if TYPE_CHECKING:`` (they never
+run). Importing ``a.b.c`` imports the package ``a.b`` too, so that is an edge as well
+(unless ``a.b`` holds the importing module: it is being imported already); the root
+package ``pinfollow`` (whose ``__init__`` gathers the public API) is left out.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parent.parent / "pinfollow"
+ROOT = "pinfollow"
+
+
+def module_name(path: Path) -> str:
+    rel = path.relative_to(PACKAGE.parent).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def modules() -> dict[str, Path]:
+    return {module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
+
+
+def _type_checking(node: ast.If) -> bool:
+    test = node.test
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
+    )
+
+
+def imported(name: str, path: Path, known: set[str]) -> set[str]:
+    """The package's modules that ``name`` imports (with their parent packages)."""
+    tree = ast.parse(path.read_text(), str(path))
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    skip: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and _type_checking(node):
+            skip.update(id(n) for sub in node.body for n in ast.walk(sub))
+    targets: set[str] = set()
+    for node in ast.walk(tree):
+        if id(node) in skip:
+            continue
+        if isinstance(node, ast.Import):
+            targets.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[: len(base) - (node.level - 1)]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module or ""
+            targets.add(mod)
+            targets.update(f"{mod}.{a.name}" for a in node.names)  # `from . import kernels`
+    own_packages = {".".join(name.split(".")[:i]) for i in range(1, name.count(".") + 1)}
+    out = set()
+    for target in targets:
+        parts = target.split(".")
+        for i in range(2, len(parts) + 1):  # the module and the packages above it
+            candidate = ".".join(parts[:i])
+            # a package that holds this module is already being imported: not an edge
+            if candidate in known and candidate != name and candidate not in own_packages:
+                out.add(candidate)
+    return out
+
+
+def graph() -> dict[str, set[str]]:
+    mods = modules()
+    known = set(mods)
+    return {name: imported(name, path, known) for name, path in mods.items() if name != ROOT}
+
+
+def find_cycle(edges: dict[str, set[str]]) -> list[str] | None:
+    """A cycle of the graph as a list of modules (first = last), or None."""
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(node: str) -> list[str] | None:
+        state[node] = 1
+        stack.append(node)
+        for nxt in sorted(edges.get(node, ())):
+            if state.get(nxt) == 1:
+                return stack[stack.index(nxt) :] + [nxt]
+            if nxt not in state:
+                found = visit(nxt)
+                if found:
+                    return found
+        stack.pop()
+        state[node] = 2
+        return None
+
+    for node in sorted(edges):
+        if node not in state:
+            found = visit(node)
+            if found:
+                return found
+    return None
+
+
+def test_the_package_has_no_import_cycle():
+    cycle = find_cycle(graph())
+    assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
+
+
+def test_the_cycle_finder_finds_a_cycle():
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert find_cycle({"a": {"b"}, "b": set(), "c": {"a", "b"}}) is None
+
+
+@pytest.mark.parametrize("name", ["pinfollow.kernels", "pinfollow.errors", "pinfollow.files"])
+def test_the_lowest_modules_import_nothing_of_the_package(name):
+    assert graph()[name] == set()
+
+
+def test_math_modules_know_nothing_of_io_or_config():
+    edges = graph()
+    io = {
+        m for m in edges if m.startswith(("pinfollow.config", "pinfollow.viz", "pinfollow.sweep"))
+    }
+    io |= {"pinfollow.cli", "pinfollow.experiment"}
+    for name in ("pinfollow.inverse", "pinfollow.kinematics", "pinfollow.task", "pinfollow.posture",
+                 "pinfollow.partition", "pinfollow.limits", "pinfollow.followers.base",
+                 "pinfollow.guard", "pinfollow.loop"):  # fmt: skip
+        reach = set()
+        todo = [name]
+        while todo:
+            for nxt in edges[todo.pop()]:
+                if nxt not in reach:
+                    reach.add(nxt)
+                    todo.append(nxt)
+        assert not reach & io, f"{name} reaches {sorted(reach & io)}"
