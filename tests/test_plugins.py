@@ -121,6 +121,16 @@ def test_a_sweep_over_a_user_parameter_runs_in_worker_processes(plugin_dir, tmp_
         c = float(row["follower.coupling"])
         traj = pf.simulate(pf.load_config(cfg, {"follower.coupling": c}))
         assert float(row["distance_error"]) == traj.metrics()["distance_error"]
+    # a rerun resumes, unless the module changed: its runs are computed again
+    args = ["sweep", str(cfg), "--grid", "follower.coupling=0.25,1.5", "--jobs", "1",
+            "--out", str(out), "--no-progress"]  # fmt: skip
+    assert "0 run now, 2 already done" in pinfollow_cli(*args).stdout
+    module = plugin_dir / "my_followers.py"
+    module.write_text(
+        module.read_text().replace("self.coupling * shoulder", "-self.coupling * shoulder")
+    )
+    res = pinfollow_cli(*args)
+    assert "2 run now, 0 already done" in res.stdout, res.stdout + res.stderr
 
 
 def test_the_experiment_runs_a_user_follower_as_one_more_condition(plugin_dir, tmp_path):

@@ -345,3 +345,20 @@ def follower_class(
     r = Reader(cfg, file)
     sec = r.section("follower")
     return agent_type(r, "follower", sec, FOLLOWERS, DEFAULT_FOLLOWER, Path(base_dir)).cls
+
+
+def agent_classes(
+    cfg: Mapping[str, Any], base_dir: str | Path, file: str | None = None
+) -> list[type]:
+    """The follower and leader classes a config names (built-in or import paths).
+
+    Raises:
+        ConfigError: An unknown type, or an import path that cannot be used.
+    """
+    r = Reader(cfg, file)
+    leader = r.section("leader", required=False)
+    base = Path(base_dir)
+    return [
+        follower_class(cfg, base_dir, file),
+        agent_type(r, "leader", leader, LEADERS, DEFAULT_LEADER, base).cls,
+    ]
