@@ -20,7 +20,7 @@ spherical, free-flyer) get velocity limits only.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
@@ -49,6 +49,8 @@ class JointLimits:
     upper: np.ndarray
     velocity: np.ndarray
     margin: float = 0.0
+    # take, lower_in, upper_in (bound_arrays), set by __post_init__
+    _cache: tuple[np.ndarray, np.ndarray, np.ndarray] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         n = len(self.names)

@@ -95,7 +95,7 @@ class TypeRegistry(Generic[T]):
         for obj in vars(module).values():
             if (
                 isinstance(obj, type)
-                and issubclass(obj, self.base)  # type: ignore[arg-type]
+                and issubclass(obj, self.base)
                 and obj.__module__ == module.__name__
                 and obj.__dict__.get("type_name")
             ):
@@ -160,7 +160,7 @@ class TypeRegistry(Generic[T]):
                 defined = [
                     n
                     for n, v in vars(module).items()
-                    if isinstance(v, type) and issubclass(v, self.base)  # type: ignore[arg-type]
+                    if isinstance(v, type) and issubclass(v, self.base)
                 ]
                 raise AgentTypeError(
                     f"module {module_name!r} ({module.__file__}) has no {attr!r}."
@@ -168,7 +168,7 @@ class TypeRegistry(Generic[T]):
                     f"{', '.join(defined) or 'none'}"
                 ) from None
         base = self.base
-        if not isinstance(obj, type) or not issubclass(obj, base):  # type: ignore[arg-type]
+        if not isinstance(obj, type) or not issubclass(obj, base):
             what = (
                 f"the class {obj.__name__}" if isinstance(obj, type) else f"a {type(obj).__name__}"
             )
@@ -176,7 +176,8 @@ class TypeRegistry(Generic[T]):
         if obj in self.types().values():  # a built-in type named by its import path
             return obj
         if inspect.isabstract(obj):
-            missing = ", ".join(sorted(obj.__abstractmethods__))
+            abstract: frozenset[str] = vars(obj)["__abstractmethods__"]
+            missing = ", ".join(sorted(abstract))
             raise AgentTypeError(
                 f"{spec} does not implement {missing} (abstract in {base.__name__})"
             )

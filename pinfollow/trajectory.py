@@ -12,6 +12,7 @@ import csv
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -66,7 +67,7 @@ class Trajectory:
     qdot_names: list[str]
     axes: list[str]
     extra: dict[str, np.ndarray] = field(default_factory=dict)
-    info: dict[str, object] = field(default_factory=dict)
+    info: dict[str, Any] = field(default_factory=dict)
 
     def __len__(self) -> int:
         return int(self.t.shape[0])

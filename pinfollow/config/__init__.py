@@ -150,7 +150,7 @@ def build_scenario(
     )
     sensor = r.section("simulation").get("measurement")
     measurement = build_measurement(r, sensor, problem.task.dim, sim.dt)
-    if measurement is not None:
+    if measurement is not None and sensor is not None:
         resolved["simulation"]["measurement"] = copy.deepcopy(dict(sensor))
 
     return Scenario(

@@ -59,7 +59,7 @@ class AgentSection:
         plugin: Whether the type is a user's import path.
     """
 
-    cls: type
+    cls: Any
     params: dict[str, Any]
     resolved: dict[str, Any]
     registry: TypeRegistry[Any]

@@ -18,5 +18,9 @@ def _order(cls: type[Follower]) -> tuple[int, str]:
 #: The follower types (:class:`~pinfollow.registry.TypeRegistry`): every class of a module
 #: of :mod:`pinfollow.followers` that sets its own ``type_name``.
 FOLLOWERS: TypeRegistry[Follower] = TypeRegistry(
-    Follower, "pinfollow.followers", "follower", FOLLOWER_KEYS, order=_order
+    Follower,  # type: ignore[type-abstract]  # the abstract base is the point
+    "pinfollow.followers",
+    "follower",
+    FOLLOWER_KEYS,
+    order=_order,
 )

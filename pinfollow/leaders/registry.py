@@ -10,4 +10,9 @@ LEADER_KEYS = ("type", "weights", "module_path")
 
 #: The leader types (:class:`~pinfollow.registry.TypeRegistry`): every class of a module of
 #: :mod:`pinfollow.leaders` that sets its own ``type_name``.
-LEADERS: TypeRegistry[Leader] = TypeRegistry(Leader, "pinfollow.leaders", "leader", LEADER_KEYS)
+LEADERS: TypeRegistry[Leader] = TypeRegistry(
+    Leader,  # type: ignore[type-abstract]  # the abstract base is the point
+    "pinfollow.leaders",
+    "leader",
+    LEADER_KEYS,
+)

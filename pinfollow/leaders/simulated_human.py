@@ -210,6 +210,7 @@ class SimulatedHuman(Leader):
         """Minimum-jerk path position and velocity at ``t`` [m, m/s]."""
         D = self.participant.movement_time
         p, dp = minimum_jerk((t - self._t0) / D)
+        assert self._goal is not None  # set by intended_velocity before
         span = self._goal - self._start
         return self._start + span * p, span * (dp / D)
 
@@ -272,6 +273,7 @@ class SimulatedHuman(Leader):
 
     def _range_bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Joint speeds that keep each commanded joint inside its range over the next step."""
+        assert self._range is not None  # only called with the range of motion on
         q_index, lower, upper = self._range
         pos = q[q_index]
         if self.dt is None:  # no step length: only stop at the limit

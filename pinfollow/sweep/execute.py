@@ -121,7 +121,8 @@ def validate_points(
 
     for point in points:
         try:
-            build_scenario(apply_overrides(cfg, point, file=file), base_dir=base_dir, source=file)
+            cfg_point = apply_overrides(dict(cfg), point, file=file)
+            build_scenario(cfg_point, base_dir=base_dir, source=file)
         except PinfollowError as exc:
             shown = ", ".join(f"{k}={v}" for k, v in point.items())
             raise ConfigError(f"grid point {shown}: {exc}") from exc
@@ -254,23 +255,24 @@ def run_points(
                     bar.update(skipped=True)
                 continue
             spec = RunSpec(
-                cfg, base, point, str(run_dir) if run_dir else None, ref_traj, keep_trajectories
-            )
+                cfg, base, dict(point), str(run_dir) if run_dir else None, ref_traj,
+                keep_trajectories,
+            )  # fmt: skip
             if executor is None:
-                rows[i] = _finish(base_row, _call(run_one, spec))
+                row = rows[i] = _finish(base_row, _call(run_one, spec))
                 result.ran += 1
                 if bar:
-                    bar.update(failed=rows[i]["status"] == "error")
+                    bar.update(failed=row["status"] == "error")
             else:
                 pending[executor.submit(run_one, spec)] = i
                 rows[i] = base_row
         for fut in cf.as_completed(pending):
             i = pending[fut]
             exc = fut.exception()
-            rows[i] = _finish(rows[i], exc if exc is not None else fut.result())
+            row = rows[i] = _finish(rows[i] or {}, exc if exc is not None else fut.result())
             result.ran += 1
             if bar:
-                bar.update(failed=rows[i]["status"] == "error")
+                bar.update(failed=row["status"] == "error")
     finally:
         if own_pool is not None:
             own_pool.shutdown(cancel_futures=True)
@@ -287,7 +289,7 @@ def run_points(
 
 
 def _warm_up(
-    cfg: Mapping[str, Any], base: Path | None, point: Mapping[str, Any], file: str | None
+    cfg: Mapping[str, Any], base: str | Path | None, point: Mapping[str, Any], file: str | None
 ) -> None:
     """Run one step of a point in this process, before the pool forks its workers.
 
@@ -298,7 +300,7 @@ def _warm_up(
     from ..loop import simulate
 
     try:
-        one = apply_overrides(cfg, {**point}, file=file)
+        one = apply_overrides(dict(cfg), {**point}, file=file)
         scenario = build_scenario(one, base_dir=base, source=file)
         scenario.duration = scenario.dt
         simulate(scenario)
@@ -341,7 +343,7 @@ def _plugin_sources(
     from ..config import agent_classes, apply_overrides
 
     try:
-        classes = agent_classes(apply_overrides(cfg, point, file=file), base, file)
+        classes = agent_classes(apply_overrides(dict(cfg), point, file=file), base, file)
     except PinfollowError:
         return []
     out = []

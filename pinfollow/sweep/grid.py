@@ -16,7 +16,9 @@ Grid = dict[str, list[Any]]
 
 def _split_top(text: str) -> list[str]:
     """Split at commas outside brackets and quotes (``[1, 2],3`` → ``["[1, 2]", "3"]``)."""
-    parts, depth, quote, cur = [], 0, "", []
+    parts: list[str] = []
+    cur: list[str] = []
+    depth, quote = 0, ""
     for ch in text:
         if quote:
             quote = "" if ch == quote else quote

@@ -136,11 +136,11 @@ def targets_world(
             free (the end-effector at the start, so planar targets lie in its plane).
     """
     targets = np.atleast_2d(np.asarray(targets, dtype=float))
-    axis_index = np.asarray(axis_index, dtype=int)
-    if targets.shape[1] != axis_index.size:
-        raise ValueError(f"targets have {targets.shape[1]} coordinates for {axis_index.size} axes")
+    axes = np.asarray(axis_index, dtype=int)
+    if targets.shape[1] != axes.size:
+        raise ValueError(f"targets have {targets.shape[1]} coordinates for {axes.size} axes")
     out = np.tile(np.asarray(reference, dtype=float), (targets.shape[0], 1))
-    out[:, axis_index] = targets
+    out[:, axes] = targets
     return out
 
 
