@@ -53,8 +53,10 @@ def test_every_type_declared_in_the_package_is_registered(registry, folder):
         assert f"{cls.__module__.rsplit('.', 1)[1]}:{cls.__name__}" == declared[name]
 
 
-def test_the_followers_are_the_papers_conditions_once_each():
-    assert [cls.condition for cls in FOLLOWERS.types().values()] == list(CONDITIONS)
+def test_the_papers_conditions_are_followers_once_each_and_come_first():
+    conditions = [cls.condition for cls in FOLLOWERS.types().values()]
+    assert conditions[: len(CONDITIONS)] == list(CONDITIONS)
+    assert all(c is None for c in conditions[len(CONDITIONS) :])  # other types, after them
     assert FOLLOWERS.names()[0] == "intent-filter"
 
 
