@@ -200,7 +200,8 @@ class Guard(Controller):
     composition: the guard holds the follower and calls what its contract declares).
 
     Args:
-        follower: The follower to protect.
+        follower: The follower to protect. Its compiled fused tick (the declared hook
+            ``fused_tick``) is read once, here.
         settings: Fault and saturation settings.
         limits: Limits of the follower's coordinates (in the follower's order), or
             ``None`` to leave the command unlimited.

@@ -7,6 +7,7 @@ the CLI runs in subprocesses, started from another folder than the config's.
 from __future__ import annotations
 
 import csv
+import importlib.util
 import json
 import re
 import subprocess
@@ -85,9 +86,12 @@ def test_the_docs_minimal_follower_runs_through_pinfollow_run(plugin_dir, tmp_pa
     # the run folder loads again anywhere: the resolved config names the module's folder
     again = pf.load_config(out / "config.yaml")
     assert type(again.follower).__name__ == "ElbowDamper"
+    if importlib.util.find_spec("meshcat") is not None:  # the viewer's export [viz]
+        res = pinfollow_cli("view", str(out), "--html", str(tmp_path / "run.html"))
+        assert res.returncode == 0 and (tmp_path / "run.html").stat().st_size > 0, res.stderr
 
 
-def test_declared_parameters_are_read_validated_and_used(plugin_dir, tmp_path):
+def test_declared_parameters_are_read_validated_and_used(plugin_dir, tmp_path, capsys):
     cfg = write_case(plugin_dir, {"type": "my_followers:ShoulderCoupling", "coupling": 0.5})
     out = tmp_path / "run"
     res = pinfollow_cli("run", str(cfg), "--out", str(out), "--no-plot")
@@ -102,9 +106,10 @@ def test_declared_parameters_are_read_validated_and_used(plugin_dir, tmp_path):
         ("follower.coupling=fast", "follower.coupling: expected a number"),
         ("follower.couplng=1", "follower.couplng: unknown key"),
     ]:
-        res = pinfollow_cli("check", str(cfg), "--set", over)
-        assert res.returncode == 2 and str(cfg) in res.stderr and needle in res.stderr, res.stderr
-    assert "Did you mean 'coupling'" in res.stderr
+        assert cli.main(["check", str(cfg), "--set", over]) == 2
+        err = capsys.readouterr().err
+        assert str(cfg) in err and needle in err, err
+    assert "Did you mean 'coupling'" in err
 
 
 def test_a_sweep_over_a_user_parameter_runs_in_worker_processes(plugin_dir, tmp_path):
