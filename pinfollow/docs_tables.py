@@ -156,6 +156,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     mode.add_argument("--check", action="store_true", help="exit 1 when they are stale")
     parser.add_argument("--file", type=Path, default=CONFIG_DOC, help="the docs file")
     args = parser.parse_args(argv)
+    if not args.file.is_file():
+        print(f"{args.file}: not found (the docs live in a source checkout; see --file)")
+        return 2
     text = args.file.read_text()
     fresh = render(text)
     if args.check:
