@@ -120,9 +120,8 @@ def read_parameters(
         agent.params[p.name] = read_parameter(r, section, p, sec.get(p.name), base, spec)
     agent.resolved.update((k, copy.deepcopy(v)) for k, v in agent.params.items() if v is not None)
     own = [p.name for p in params_decl]
-    for key in (
-        agent.registry.parameter_names()
-    ):  # other types' parameters: kept for a later change of type
+    # the other types' parameters: kept as given, for a later change of type
+    for key in agent.registry.parameter_names():
         if key not in own and sec.get(key) is not None:
             agent.resolved[key] = copy.deepcopy(sec[key])
     if agent.plugin:
