@@ -29,7 +29,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from .errors import ConfigError, PinfollowError
 from .files import atomic_open, write_text
@@ -71,6 +70,8 @@ def parse_grid(items: Sequence[str] | Mapping[str, Sequence[Any]]) -> Grid:
         ConfigError: An item without ``=``, a malformed dotted key, an empty value, a key
             given twice, or a key with no values.
     """
+    from .config.safe_yaml import yaml_value
+
     grid: Grid = {}
     if isinstance(items, Mapping):
         pairs = [(str(k), list(v) if isinstance(v, (list, tuple)) else v) for k, v in items.items()]
@@ -96,10 +97,7 @@ def parse_grid(items: Sequence[str] | Mapping[str, Sequence[Any]]) -> Grid:
         for part in _split_top(text):
             if not part.strip():
                 raise ConfigError(f"--grid {key}: empty value in {text!r}")
-            try:
-                values.append(yaml.safe_load(part))
-            except yaml.YAMLError:
-                values.append(part.strip())
+            values.append(yaml_value(part, key=key, flag="--grid"))
         grid[key] = values
     return grid
 

@@ -102,7 +102,13 @@ class Reader:
             ):
                 return math.inf
             raise self.error(key, f"expected a number, got {kind(value)}")
-        v = float(value)
+        try:
+            v = float(value)
+        except OverflowError:  # an integer beyond the float range
+            digits = int(value.bit_length() * 0.30103) + 1
+            raise self.error(
+                key, f"expected a finite number, got an integer of about {digits} digits"
+            ) from None
         if math.isnan(v) or (math.isinf(v) and not allow_inf):
             raise self.error(key, f"expected a finite number, got {value!r}")
         if positive and not v > 0:

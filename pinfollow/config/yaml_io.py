@@ -13,26 +13,39 @@ import yaml
 
 from ..errors import ConfigError
 from .reader import kind
+from .safe_yaml import MAX_YAML_BYTES, load_yaml, yaml_value
 
 
 def read_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """Read a config file with ``yaml.safe_load``.
+    """Read a config file with :func:`~pinfollow.config.safe_yaml.load_yaml` (``yaml.safe_load`` with bounds).
 
     Raises:
-        ConfigError: The file is missing, not YAML, or not a mapping at the top.
+        ConfigError: The file is missing, too large, not text, not YAML, passes a bound
+            of :mod:`.safe_yaml` (aliases, nesting, duplicate keys, huge integers), or is
+            not a mapping at the top.
     """
     path = Path(path)
+    if path.is_dir():
+        raise ConfigError("is a folder, expected a YAML config file", file=str(path))
     if not path.is_file():
         raise ConfigError("config file not found", file=str(path))
     try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise ConfigError(f"not valid YAML{where}: {problem}", file=str(path)) from None
+        with path.open("rb") as fh:
+            raw = fh.read(MAX_YAML_BYTES + 1)
+    except OSError as exc:
+        raise ConfigError(f"cannot be read: {exc.strerror or exc}", file=str(path)) from None
+    if len(raw) > MAX_YAML_BYTES:
+        raise ConfigError(
+            f"larger than {MAX_YAML_BYTES // (1024 * 1024)} MiB; a config is a few kilobytes",
+            file=str(path),
+        )
+    try:
+        text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise ConfigError(f"not a text file: {exc}", file=str(path)) from None
+        raise ConfigError(
+            f"not a text file (byte {exc.start} is not UTF-8)", file=str(path)
+        ) from None
+    data = load_yaml(text, file=str(path))
     if not isinstance(data, dict):
         raise ConfigError(
             f"expected a mapping of sections at the top, got {kind(data)}", file=str(path)
@@ -90,9 +103,9 @@ def _override_items(
             raise ConfigError(f"--set expects KEY=VALUE, got {item!r}", file=file)
         key, _, text = item.partition("=")
         try:
-            value = yaml.safe_load(text) if text.strip() else None
-        except yaml.YAMLError:
-            value = text
+            value = yaml_value(text, key=key.strip(), flag="--set")
+        except ConfigError as exc:
+            raise exc.located(file=file) from None
         items.append((key.strip(), value))
     return items
 
