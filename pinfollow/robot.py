@@ -22,8 +22,9 @@ import pinocchio as pin
 
 from .errors import ModelError, UnknownJointError
 from .frames import disambiguate_frames
+from .meshes import check_geometry_paths, check_mesh_files, mesh_roots
 from .placement import place_base
-from .urdf_check import check_urdf_structure
+from .urdf_check import check_urdf_file
 
 if TYPE_CHECKING:
     from .attach import Attachment
@@ -60,6 +61,8 @@ class Robot:
         package_dirs: Folders searched for ``package://`` meshes.
         base_placement: Pose of the URDF's root in the world (applied after loading).
         devices: The attached devices, in the order they were attached.
+        mesh_roots: Folders the main model's meshes may come from
+            (:func:`pinfollow.meshes.mesh_roots`).
     """
 
     model: pin.Model
@@ -69,6 +72,7 @@ class Robot:
     package_dirs: list[Path] = field(default_factory=list)
     base_placement: pin.SE3 = field(default_factory=pin.SE3.Identity)
     devices: list[Device] = field(default_factory=list)
+    mesh_roots: list[Path] = field(default_factory=list)
 
     @property
     def joint_names(self) -> list[str]:
@@ -212,9 +216,11 @@ def load_robot(
         UnknownFrameError: An attachment's parent frame is not in the model.
     """
     path = resolve_urdf_path(urdf, base_dir)
-    dirs = _user_dirs(package_dirs, base_dir) + default_package_dirs(path)
+    user_dirs = _user_dirs(package_dirs, base_dir)
+    dirs = user_dirs + default_package_dirs(path)
+    roots = mesh_roots(path, user_dirs)
     model = read_model(path, free_flyer=free_flyer)
-    visual = _load_visuals(model, path, dirs) if with_visuals else None
+    visual = load_visual_model(model, path, dirs, roots) if with_visuals else None
 
     placement = pin.SE3.Identity() if base_placement is None else base_placement
     if base_placement is not None:
@@ -230,10 +236,13 @@ def load_robot(
 
         for attachment in attach:
             dev_path = resolve_urdf_path(attachment.urdf, base_dir)
-            dev_dirs = [Path(d) for d in resolve_device_dirs(attachment, base_dir)]
-            dev_dirs += default_package_dirs(dev_path)
+            configured = [Path(d) for d in resolve_device_dirs(attachment, base_dir)]
+            dev_dirs = configured + default_package_dirs(dev_path)
             device = read_model(dev_path)
-            device_visual = _load_visuals(device, dev_path, dev_dirs) if with_visuals else None
+            device_visual = None
+            if with_visuals:
+                dev_roots = mesh_roots(dev_path, configured)
+                device_visual = load_visual_model(device, dev_path, dev_dirs, dev_roots)
             prefix_names(device, attachment.prefix, device_visual)
             model, visual = append_device(
                 model, visual, device, device_visual, attachment, dev_path
@@ -252,6 +261,7 @@ def load_robot(
         package_dirs=dirs,
         base_placement=placement,
         devices=devices,
+        mesh_roots=roots,
     )
 
 
@@ -268,15 +278,19 @@ def _user_dirs(
 
 
 def read_model(path: Path, *, free_flyer: bool = False) -> pin.Model:
-    """Read a URDF file with Pinocchio's strict parser, then check what it lets through.
+    """Check a URDF's tree (:func:`pinfollow.urdf_check.check_urdf_file`), then read it with Pinocchio.
 
-    A joint frame named like a link is renamed ``<name>_joint`` (see
-    :func:`pinfollow.attach.disambiguate_frames`), so every frame name is unique.
+    The check runs first, with a parser that expands no entity: a file whose joints
+    form a cycle would crash Pinocchio's parser. A joint frame named like a link is
+    renamed ``<name>_joint`` (see :func:`pinfollow.attach.disambiguate_frames`), so every
+    frame name is unique.
 
     Raises:
-        ModelError: Pinocchio rejects the file (the parser's reason is in the message),
-            or the file has a zero joint axis or a closed loop.
+        ModelError: The file cannot be read safely (a DTD, too large, too deep), its
+            joints form a cycle or a closed loop, a joint has a zero axis, or Pinocchio
+            rejects it (the parser's reason is in the message).
     """
+    check_urdf_file(path)
     with _captured_stderr() as err:
         try:
             if free_flyer:
@@ -292,7 +306,6 @@ def read_model(path: Path, *, free_flyer: bool = False) -> pin.Model:
         if "root link" in reason:
             reason += " (every link is some joint's child: the joints form a loop)"
         raise ModelError(f"{path}: Pinocchio cannot read this URDF: {reason}") from failure
-    check_urdf_structure(path)
     disambiguate_frames(model)
     return model
 
@@ -310,7 +323,24 @@ def default_package_dirs(urdf_path: Path) -> list[Path]:
     return found + [p for p in package_dirs_for(urdf_path) if p not in found]
 
 
-def _load_visuals(model: pin.Model, path: Path, dirs: list[Path]) -> pin.GeometryModel:
+def load_visual_model(
+    model: pin.Model, path: Path, dirs: Sequence[Path], roots: Sequence[Path]
+) -> pin.GeometryModel:
+    """Build the visual model of a URDF, its meshes read only from inside ``roots``.
+
+    Args:
+        model: The model the geometries are attached to (by joint and frame name).
+        path: The URDF.
+        dirs: Folders searched for ``package://`` and relative mesh names.
+        roots: Folders the mesh files may resolve into (:func:`pinfollow.meshes.mesh_roots`).
+
+    Raises:
+        ModelError: A mesh leads outside ``roots`` or is not a regular file (checked
+            before Pinocchio opens it, and on the paths it resolved), or Pinocchio cannot
+            build the model (a missing mesh).
+    """
+    tree = check_urdf_file(path)
+    approved = check_mesh_files(tree, dirs, roots)
     with _captured_stderr() as err:
         try:
             visual = pin.buildGeomFromUrdf(
@@ -326,6 +356,7 @@ def _load_visuals(model: pin.Model, path: Path, dirs: list[Path]) -> pin.Geometr
             f"{path}: cannot build the visual model: {reason} "
             f"(searched package dirs: {', '.join(str(d) for d in dirs) or 'none'})"
         ) from failure
+    check_geometry_paths(path, visual, roots, approved)
     return visual
 
 

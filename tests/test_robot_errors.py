@@ -57,7 +57,7 @@ def test_missing_file(tmp_path) -> None:
 def test_malformed_xml(tmp_path) -> None:
     path = tmp_path / "malformed.urdf"
     path.write_text(TEMPLATE.format(c_link="", j1_type="revolute", axis="1 0 0", extra="")[:-30])
-    with pytest.raises(ModelError, match=r"malformed.urdf: Pinocchio cannot read this URDF: .*XML"):
+    with pytest.raises(ModelError, match=r"malformed.urdf: not well-formed XML: .*\(line \d+"):
         load_robot(path)
 
 
@@ -72,7 +72,7 @@ def test_unknown_joint_type(tmp_path) -> None:
 def test_joint_loop_without_root(tmp_path) -> None:
     loop = '<joint name="j3" type="fixed"><parent link="c"/><child link="a"/></joint>'
     path = _write(tmp_path, "loop", extra=loop)
-    with pytest.raises(ModelError, match=r"loop.urdf: .*root link.*loop"):
+    with pytest.raises(ModelError, match=r"loop.urdf: the joints 'j1' .*'j2' .*'j3' .* form a cycle"):
         load_robot(path)
 
 
