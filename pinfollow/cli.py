@@ -7,6 +7,7 @@ one-paragraph message on stderr, no traceback (``--debug`` shows it).
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import traceback
@@ -14,10 +15,22 @@ import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
-from .errors import PinfollowError
+from .errors import OutputError, PinfollowError
 from .files import write_json, write_text
+from .runfolder import INCOMPLETE, RunFolder, check_writable_folder
 
 EXIT_USER_ERROR = 2
+
+
+def positive_number(text: str) -> float:
+    """An argparse type: a positive finite number (NaN, 0, negative and inf refused)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not 0 < value < math.inf:
+        raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text!r}")
+    return value
 
 
 def _add_common(p: argparse.ArgumentParser) -> None:
@@ -75,7 +88,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _add_view_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--speed",
-        type=float,
+        type=positive_number,
         default=1.0,
         metavar="S",
         help="run seconds shown per second in the viewer (default 1: real time)",
@@ -129,27 +142,29 @@ def _config_path(arg: str | None) -> Path:
     return Path(arg) if arg else DEFAULT_CONFIG
 
 
-def write_partial(out: Path, exc: BaseException) -> bool:
+def write_partial(folder: RunFolder, exc: BaseException) -> bool:
     """After a run failed halfway: write the rows it computed and where it stopped.
 
     ``trajectory.csv`` gets the steps recorded before the failure, ``metrics.json`` the
     metrics of those steps (when there are at least two) with ``status: "failed"``,
-    ``stopped_at_step``, ``stopped_at_time`` [s] and ``error``. Returns ``False`` when the
+    ``stopped_at_step``, ``stopped_at_time`` [s] and ``error``. The folder is then marked
+    incomplete by :class:`~pinfollow.runfolder.RunFolder`. Returns ``False`` when the
     exception carries no partial trajectory.
     """
     partial = getattr(exc, "partial_trajectory", None)
     if partial is None:
         return False
-    partial.write_csv(out / "trajectory.csv")
+    partial.write_csv(folder.file("trajectory.csv"))
     metrics: dict = partial.metrics() if len(partial) >= 2 else {}
     for key in ("status", "stopped_at_step", "stopped_at_time", "error"):
         metrics[key] = partial.info[key]
-    write_json(out / "metrics.json", metrics)
+    write_json(folder.file("metrics.json"), metrics)
+    out = folder.path
     print(
         f"run stopped at step {partial.info['stopped_at_step']} "
         f"(t = {partial.info['stopped_at_time']:g} s): {partial.info['error']}; "
         f"wrote the {len(partial)} steps before it to {out}/trajectory.csv and "
-        f"status 'failed' to {out}/metrics.json",
+        f"status 'failed' to {out}/metrics.json (the folder is marked {INCOMPLETE})",
         file=sys.stderr,
     )
     return True
@@ -168,44 +183,77 @@ def _report_safety(traj, metrics: dict) -> None:  # noqa: ANN001
             f"near-singular leader {metrics.get('time_near_leader_singularity', 0.0):.3g} s, "
             f"task {metrics.get('time_near_task_singularity', 0.0):.3g} s"
         )
+    capped = traj.info.get("leader_speed_capped")
+    if capped:
+        print(f"  leader: held to its joints' velocity limits at {capped} step(s)")
     message = stall_message(metrics)
     if message:
         print(f"warning: {message}")
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    """``pinfollow run``: simulate, then write trajectory.csv, metrics.json, config.yaml, trajectory.png."""
+    """``pinfollow run``: simulate, then write trajectory.csv, metrics.json, config.yaml, trajectory.png.
+
+    The folder is written as one unit (:class:`~pinfollow.runfolder.RunFolder`): it holds
+    the new run once complete, or the steps done marked incomplete when the run failed.
+    """
     from .config import dump_config, load_config
     from .loop import simulate
-    from .plotting import plot_trajectory
 
     path = _config_path(args.config)
-    scenario = load_config(path, args.overrides, with_visuals=args.view)
     out = Path(args.out) if args.out else Path("runs") / path.stem
-    out.mkdir(parents=True, exist_ok=True)
-    write_text(out / "config.yaml", dump_config(scenario.config))
+    check_writable_folder(out, "--out")
+    scenario = load_config(path, args.overrides, with_visuals=args.view)
     try:
-        if args.view:
-            from .viz import live_viewer
+        with RunFolder(out, key="--out") as folder:
+            write_text(folder.file("config.yaml"), dump_config(scenario.config))
+            try:
+                if args.view:
+                    from .viz import live_viewer
 
-            with live_viewer(scenario, speed=args.speed, open_browser=args.open) as on_step:
-                traj = simulate(scenario, on_step=on_step)
-        else:
-            traj = simulate(scenario)
-    except BaseException as exc:
-        write_partial(out, exc)
-        raise
-    traj.write_csv(out / "trajectory.csv")
-    metrics = traj.metrics()
-    write_json(out / "metrics.json", metrics)
-    if not args.no_plot:
+                    with live_viewer(scenario, speed=args.speed, open_browser=args.open) as on_step:
+                        traj = simulate(scenario, on_step=on_step)
+                else:
+                    traj = simulate(scenario)
+            except BaseException as exc:
+                write_partial(folder, exc)
+                raise
+            metrics = traj.metrics()
+            if scenario.out_of_reach:
+                metrics["targets_out_of_reach"] = float(len(scenario.out_of_reach))
+            _write_outputs(folder, scenario, traj, metrics, path, plot=not args.no_plot)
+    except OutputError as exc:
+        if exc.path == out or exc.key is not None:
+            raise
+        raise OutputError(f"{exc.path.name} {exc.problem}", out, "--out") from None
+    _report_run(scenario, traj, metrics, path)
+    print(
+        f"wrote {out}/trajectory.csv, metrics.json, config.yaml"
+        + ("" if args.no_plot else ", trajectory.png")
+    )
+    return 0
+
+
+def _write_outputs(
+    folder: RunFolder, scenario, traj, metrics: dict, path: Path, plot: bool
+) -> None:  # noqa: ANN001
+    """trajectory.csv, metrics.json and (with ``plot``) trajectory.png into the run folder."""
+    from .plotting import plot_trajectory
+
+    traj.write_csv(folder.file("trajectory.csv"))
+    write_json(folder.file("metrics.json"), metrics)
+    if plot:
         plot_trajectory(
             traj,
-            out / "trajectory.png",
+            folder.file("trajectory.png"),
             leader=scenario.partition.leader_names,
             follower=scenario.partition.follower_names,
             title=f"{scenario.config.get('name', path.stem)}: {scenario.config['follower']['type']}",
         )
+
+
+def _report_run(scenario, traj, metrics: dict, path: Path) -> None:  # noqa: ANN001
+    """The run's summary on stdout: metrics, safety, targets out of reach."""
     print(
         f"{path}: {len(traj)} steps of {scenario.dt:g} s, follower {scenario.config['follower']['type']}"
     )
@@ -216,11 +264,12 @@ def cmd_run(args: argparse.Namespace) -> int:
             if key in metrics:
                 print(f"  {key:16s} {metrics[key]:.6g}")
     _report_safety(traj, metrics)
-    print(
-        f"wrote {out}/trajectory.csv, metrics.json, config.yaml"
-        + ("" if args.no_plot else ", trajectory.png")
-    )
-    return 0
+    if scenario.out_of_reach:
+        shown = ", ".join(str(i) for i in scenario.out_of_reach)
+        print(
+            f"warning: target(s) {shown} out of the chain's reach (see task.targets); the run "
+            f"ended {metrics['final_error']:.4g} m from its last target"
+        )
 
 
 def cmd_check(args: argparse.Namespace) -> int:
@@ -270,16 +319,26 @@ def cmd_models(args: argparse.Namespace) -> int:
 
 def cmd_view(args: argparse.Namespace) -> int:
     """``pinfollow view``: replay a run directory in the browser, or export it as HTML."""
+    from .runfolder import check_complete
     from .viz import view_run
 
-    view_run(args.run_dir, html=args.html, speed=args.speed, open_browser=args.open)
+    run_dir = Path(args.run_dir)
+    if not run_dir.is_dir():
+        raise PinfollowError(
+            f"{run_dir}: not a folder (expected a run folder written by 'pinfollow run --out')"
+        )
+    check_complete(run_dir)
+    if args.html is not None:
+        from .files import check_writable_file
+
+        check_writable_file(args.html, "--html")
+    view_run(run_dir, html=args.html, speed=args.speed, open_browser=args.open)
     return 0
 
 
 def _pairs(items: Sequence[str], flag: str) -> dict:
     """``KEY=VALUE`` strings → {dotted key: YAML value}."""
-    import yaml
-
+    from .config.safe_yaml import yaml_value
     from .errors import ConfigError
 
     out = {}
@@ -287,10 +346,7 @@ def _pairs(items: Sequence[str], flag: str) -> dict:
         if "=" not in item:
             raise ConfigError(f"{flag} expects KEY=VALUE, got {item!r}")
         key, _, text = item.partition("=")
-        try:
-            out[key.strip()] = yaml.safe_load(text) if text.strip() else None
-        except yaml.YAMLError:
-            out[key.strip()] = text
+        out[key.strip()] = yaml_value(text, key=key.strip(), flag=flag)
     return out
 
 

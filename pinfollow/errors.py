@@ -8,7 +8,9 @@ and the command line can print them without a traceback.
 from __future__ import annotations
 
 import difflib
+import os
 from collections.abc import Iterable
+from pathlib import Path
 
 
 def suggest(name: str, valid: Iterable[str], n: int = 3) -> str:
@@ -29,6 +31,14 @@ def _listing(valid: Iterable[str], limit: int = 40) -> str:
 
 class PinfollowError(Exception):
     """Base class of every error pinfollow raises on purpose."""
+
+
+class PinfollowWarning(UserWarning):
+    """Something that runs but deserves attention.
+
+    A config that breaks an assumption of the paper's analysis, a URDF value read as
+    another (``velocity="0"``), a target out of the chain's reach.
+    """
 
 
 class ConfigError(PinfollowError, ValueError):
@@ -57,6 +67,33 @@ class ConfigError(PinfollowError, ValueError):
         err = type(self)(self.problem, key=self.key or key, file=self.file or file)
         err.__cause__ = self.__cause__
         return err
+
+
+class OutputError(PinfollowError, OSError):
+    """An output file or folder cannot be written.
+
+    A folder where a file is expected or the other way round, a path under a file, a
+    read-only or full disk.
+
+    Attributes:
+        path: The file or folder.
+        key: What named it (``--out``, ``--html``), or ``None``.
+        problem: What is wrong.
+    """
+
+    def __init__(self, problem: str, path: str | os.PathLike[str], key: str | None = None):
+        self.problem = problem
+        self.path = Path(path)
+        self.key = key
+        where = f"{key} {self.path}" if key else str(self.path)
+        super().__init__(f"{where}: {problem}")
+
+    def __str__(self) -> str:
+        return self.args[0]
+
+
+class IncompleteRunError(PinfollowError):
+    """A run folder does not hold a complete run (it failed, was killed, or is being written)."""
 
 
 class ModelError(PinfollowError):

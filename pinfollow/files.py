@@ -5,7 +5,9 @@ goes through :func:`atomic_open`: the data is written to a temporary file in the
 folder, flushed to disk and renamed over the target (``os.replace``, atomic on POSIX).
 A reader never sees half a file, a failure on the way (a full disk, an exception, Ctrl-C)
 leaves the previous file as it was and no temporary file behind, and the new file gets
-the permissions the user's umask gives (``mkstemp`` alone would make it ``0600``).
+the permissions the user's umask gives (``mkstemp`` alone would make it ``0600``). A file
+that cannot be written raises :class:`~pinfollow.errors.OutputError` (an ``OSError`` and a
+``PinfollowError``: the command line exits with status 2) naming the file and the reason.
 """
 
 from __future__ import annotations
@@ -18,8 +20,10 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
+from .errors import OutputError
 
-def _umask() -> int:
+
+def umask() -> int:
     """The process's umask, read without changing it where the system allows."""
     try:
         with open("/proc/self/status", encoding="ascii") as fh:
@@ -53,14 +57,20 @@ def atomic_open(
         The open temporary file.
 
     Raises:
-        OSError: The folder cannot be created or written (read-only, full disk); nothing
-            is left behind.
+        OutputError: ``path`` is a folder, or the file cannot be written (its folder is
+            read-only or lies under a file, the disk is full): a ``PinfollowError`` and an
+            ``OSError`` naming the file and the reason; nothing is left behind.
     """
     if mode not in ("w", "wb"):
         raise ValueError(f"atomic_open writes only ('w' or 'wb'), got mode {mode!r}")
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    if path.is_dir():
+        raise OutputError("is a folder, expected a file to write", path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise _output_error(path, exc) from None
     try:
         binary = mode == "wb"
         with os.fdopen(
@@ -69,12 +79,45 @@ def atomic_open(
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
-        os.chmod(tmp, 0o666 & ~_umask())
+        os.chmod(tmp, 0o666 & ~umask())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
+        if isinstance(exc, OSError) and not isinstance(exc, OutputError):
+            raise _output_error(path, exc) from None
         raise
+
+
+def _output_error(path: Path, exc: OSError) -> OutputError:
+    """An OSError of writing ``path`` as an :class:`OutputError` saying why."""
+    if isinstance(exc, (NotADirectoryError, FileExistsError)):
+        problem = "a folder on its way is a file"
+    else:
+        problem = exc.strerror or str(exc)
+    return OutputError(f"cannot be written: {problem}", path)
+
+
+def check_writable_file(path: str | os.PathLike[str], key: str | None = None) -> Path:
+    """Check, before any work, that a file can be written at ``path``.
+
+    Raises:
+        OutputError: ``path`` is a folder, lies under a file, or the nearest existing
+            folder on its way cannot be written (naming ``key``, the path and why).
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError("is a folder, expected a file to write", path, key)
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise OutputError(
+                    f"{parent} is a file, so nothing can be written under it", path, key
+                )
+            if not os.access(parent, os.W_OK | os.X_OK):
+                raise OutputError(f"the folder {parent} cannot be written", path, key)
+            break
+    return path
 
 
 def write_text(path: str | os.PathLike[str], text: str) -> Path:

@@ -31,7 +31,6 @@ loop ``q_L(t_k) = q_rec(t_k)`` exactly.
 from __future__ import annotations
 
 import bisect
-import csv
 import math
 import os
 from collections.abc import Mapping, Sequence
@@ -42,6 +41,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from .csvtable import read_numeric_csv
 from .errors import PinfollowError
 from .followers import Follower
 from .inverse import DEFAULT_DAMPING, Damping, WeightedInverse
@@ -456,47 +456,60 @@ class ParticipantJoints(Follower):
 
 
 def read_recording(
-    path: str | os.PathLike[str], joints: Sequence[str]
+    path: str | os.PathLike[str], joints: Sequence[str], *, until: float = np.inf
 ) -> tuple[np.ndarray, np.ndarray]:
     """Read a recording: a CSV with a ``t`` column [s] and one column per leader joint.
 
     A joint's column is ``q.<joint>`` (the trajectory.csv layout) or ``<joint>``; other
-    columns are ignored, so a run's ``trajectory.csv`` is a valid recording.
+    columns are ignored, so a run's ``trajectory.csv`` is a valid recording. The file is
+    read with :func:`pinfollow.csvtable.read_numeric_csv`: errors name the missing
+    columns, lines and column numbers, never the file's content.
+
+    Args:
+        path: The CSV file.
+        joints: The leader joints.
+        until: Stop reading after the first sample at or after this time [s] (a run
+            needs the samples up to its end only).
 
     Returns:
         Times (K,) increasing, and angles (K × len(joints)) [rad or m].
 
     Raises:
-        PinfollowError: Missing file or column, non-numeric values, times not increasing.
+        PinfollowError: Missing or unreadable file, missing columns, non-numeric values,
+            times not finite and increasing.
     """
     path = Path(path)
-    if not path.is_file():
-        raise PinfollowError(f"{path}: recording not found")
-    with path.open(newline="") as fh:
-        rows = [r for r in csv.reader(fh) if r]
-    if len(rows) < 3:
-        raise PinfollowError(f"{path}: a recording needs a header and at least two samples")
-    header = [h.strip() for h in rows[0]]
+    header, data = read_numeric_csv(path, what="recording", stop_column="t", stop_at=until)
     col = {h: i for i, h in enumerate(header)}
-    if "t" not in col:
-        raise PinfollowError(f"{path}: no 't' column; columns: {', '.join(header)}")
+    missing = [] if "t" in col else ["t"]
     idx = []
     for name in joints:
         key = f"q.{name}" if f"q.{name}" in col else name
-        if key not in col:
-            raise PinfollowError(
-                f"{path}: no column for leader joint {name!r} (expected 'q.{name}' or "
-                f"'{name}'); columns: {', '.join(header)}"
-            )
-        idx.append(col[key])
-    try:
-        data = np.array([[float(r[col["t"]])] + [float(r[i]) for i in idx] for r in rows[1:]])
-    except (ValueError, IndexError) as exc:
-        raise PinfollowError(f"{path}: not a numeric table ({exc})") from None
-    t = data[:, 0]
-    if not np.all(np.isfinite(data)) or np.any(np.diff(t) <= 0):
-        raise PinfollowError(f"{path}: times must be finite and strictly increasing")
-    return t, data[:, 1:]
+        if key in col:
+            idx.append(col[key])
+        else:
+            missing.append(f"q.{name} (or {name})")
+    if missing:
+        raise PinfollowError(
+            f"{path}: a recording needs the columns t and one per leader joint; missing "
+            f"{', '.join(missing)}"
+        )
+    if len(data) < 2:
+        raise PinfollowError(f"{path}: a recording needs a header and at least two samples")
+    t = data[:, col["t"]]
+    angles = data[:, idx]
+    bad = np.flatnonzero(~np.isfinite(t) | ~np.isfinite(angles).all(axis=1))
+    if bad.size:
+        raise PinfollowError(
+            f"{path}: sample {bad[0] + 1} is not finite (times and angles must be)"
+        )
+    back = np.flatnonzero(np.diff(t) <= 0)
+    if back.size:
+        raise PinfollowError(
+            f"{path}: times must be strictly increasing; sample {back[0] + 2} is not after "
+            "the one before"
+        )
+    return t.copy(), angles.copy()
 
 
 class RecordedLeader:

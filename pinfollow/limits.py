@@ -19,13 +19,21 @@ spherical, free-flyer) get velocity limits only.
 
 from __future__ import annotations
 
+import math
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
-from .errors import PinfollowError, UnknownJointError
+from .errors import PinfollowError, PinfollowWarning, UnknownJointError
+
+#: Velocity limit [rad/s] taken for a rotating joint whose URDF says ``velocity="0"``
+#: (a URDF exporter's way of writing "not given"): one turn a second.
+ZERO_VELOCITY_FALLBACK_ROTATION = 2 * math.pi
+#: Velocity limit [m/s] taken for a prismatic joint whose URDF says ``velocity="0"``.
+ZERO_VELOCITY_FALLBACK_TRANSLATION = 1.0
 
 
 @dataclass(frozen=True)
@@ -145,7 +153,10 @@ def joint_limits(
     """The limits of ``joints`` from the model, with overrides by joint name.
 
     A URDF without a ``<limit>`` (or Pinocchio's "no limit" default of ±max float) gives
-    an infinite limit. An override replaces the model's value.
+    an infinite limit. A URDF's ``velocity="0"`` (exporters write it for "not given"; read
+    literally the joint could not move, and as "no limit" it would switch off the guard's
+    bound on ``ẋ``) gives a :class:`~pinfollow.errors.PinfollowWarning` naming the joint
+    and the finite :func:`zero_velocity_fallback`. An override replaces the model's value.
 
     Args:
         model: The Pinocchio model.
@@ -182,6 +193,16 @@ def joint_limits(
         for i in range(joint.nv):
             names.append(name if joint.nv == 1 else f"{name}.{i}")
             v = float(model.velocityLimit[joint.idx_v + i])
+            if v == 0 and name not in velocity:
+                v = zero_velocity_fallback(joint)
+                warnings.warn(
+                    f'joint {name!r}: the URDF gives velocity="0" (no limit given); its '
+                    f"velocity limit is taken as {v:g} {'rad/s' if _rotates(joint) else 'm/s'} "
+                    f"for the command and the bound on xdot. Set limits.velocity.{name} to "
+                    "its real limit.",
+                    PinfollowWarning,
+                    stacklevel=2,
+                )
             v = velocity.get(name, v if 0 < v < big else np.inf)
             vel.append(float(v))
             if plain:
@@ -205,3 +226,16 @@ def joint_limits(
         velocity=np.array(vel, dtype=float),
         margin=float(margin),
     )
+
+
+def _rotates(joint: pin.JointModel) -> bool:
+    """Whether a joint's velocity is an angular one (not a prismatic joint)."""
+    name = joint.shortname()
+    return not (name.startswith("JointModelP") or "Prismatic" in name)
+
+
+def zero_velocity_fallback(joint: pin.JointModel) -> float:
+    """The velocity limit taken for a URDF ``velocity="0"``: 2π rad/s, or 1 m/s for a prismatic joint."""
+    if _rotates(joint):
+        return ZERO_VELOCITY_FALLBACK_ROTATION
+    return ZERO_VELOCITY_FALLBACK_TRANSLATION

@@ -12,6 +12,11 @@ tick ``k`` receives ``ẋ_{k−1}``: it commands with the estimate built from th
 observed during the previous step (through ``scenario.measurement`` when the scenario
 simulates a noisy, biased or delayed sensor).
 
+A simulated leader keeps to its joints' velocity limits (``scenario.leader_speed_limit``):
+a command beyond them — a target out of reach, a pose near a singularity — is scaled
+down, its direction kept, and the steps where that happened are counted in
+``info["leader_speed_capped"]``.
+
 A follower that keeps a per-step record (``diagnostic_names`` and ``last_record``, as
 :class:`~pinfollow.guard.GuardedFollower` does) gets it written to
 :attr:`Trajectory.extra <pinfollow.trajectory.Trajectory.extra>`.
@@ -72,7 +77,7 @@ def simulate(scenario: Scenario, on_step: StepCallback | None = None) -> Traject
     pos_rec = np.empty((n_rows, 3))  # the frame's world position; the task keeps `rows`
     vel_rec = np.empty((n_rows, 3))  # its linear velocity J6[:3] q̇
     vF_rec = np.empty((n_rows, m))
-    xd_rec = np.stack([scenario.target_at(t) for t in t_rec]) if n_rows else np.empty((0, m))
+    xd_rec = scenario.targets_at(t_rec)
 
     diag_names = tuple(getattr(follower, "diagnostic_names", ()))
     diag_rec = np.full((n_rows, len(diag_names)), np.nan)
@@ -95,6 +100,8 @@ def simulate(scenario: Scenario, on_step: StepCallback | None = None) -> Traject
             info["stall_window"] = getattr(settings, "stall_window", DEFAULT_STALL_WINDOW)
         if hasattr(follower, "summary"):
             info["guard"] = follower.summary()
+        if caps is not None:
+            info["leader_speed_capped"] = capped
         return Trajectory(
             t=t_rec[:k_done],
             q=q_rec[:k_done],
@@ -118,6 +125,9 @@ def simulate(scenario: Scenario, on_step: StepCallback | None = None) -> Traject
     lead, foll = part.leader_idx, part.follower_idx
     informed = follower.knows_target
     xdot_prev: np.ndarray | None = None
+    speed_cap = scenario.leader_speed_limit
+    caps = None if speed_cap is None else [float(c) for c in speed_cap]
+    capped = 0
     k = 0
     try:
         for k in range(n_rows):
@@ -126,6 +136,8 @@ def simulate(scenario: Scenario, on_step: StepCallback | None = None) -> Traject
             J6 = pin.computeFrameJacobian(model, data, q, frame_id, pin.LOCAL_WORLD_ALIGNED)
             pos_rec[k] = data.oMf[frame_id].translation
             qdot[lead] = leader.command(q, x_d, t_rec[k])
+            if caps is not None and _keep_to_speeds(qdot, lead, caps):
+                capped += 1
             if informed:
                 follower.set_target(x_d)
             observed = xdot_prev
@@ -156,3 +168,21 @@ def simulate(scenario: Scenario, on_step: StepCallback | None = None) -> Traject
         raise
 
     return record(n_rows)
+
+
+def _keep_to_speeds(qdot: np.ndarray, lead: np.ndarray, caps: list[float]) -> bool:
+    """Scale the leader's part of ``qdot`` (in place) so no coordinate exceeds its cap.
+
+    A simulated person cannot move a joint faster than its velocity limit: a command
+    beyond it (a far target, a singular pose) is shrunk by one factor, its direction
+    kept. Returns whether it was.
+    """
+    u = qdot[lead]
+    scale = 1.0
+    for value, cap in zip(u.tolist(), caps, strict=True):
+        if abs(value) > cap:
+            scale = min(scale, cap / abs(value))
+    if scale < 1.0:
+        qdot[lead] = u * scale
+        return True
+    return False

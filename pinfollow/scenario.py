@@ -35,6 +35,11 @@ class Scenario:
             or ``None`` for a perfect one.
         config: The resolved configuration (what ``config.yaml`` of a run holds).
         source: The config file, if the scenario came from one.
+        leader_speed_limit: Velocity limits [rad/s or m/s] of the leader's tangent
+            coordinates that a simulated leader keeps to (its command is scaled down,
+            direction kept, when a coordinate would exceed its limit), or ``None``.
+        out_of_reach: Indices of the targets outside the chain's reach
+            (:mod:`pinfollow.reach`).
     """
 
     robot: Robot
@@ -51,6 +56,8 @@ class Scenario:
     measurement: Any = None
     config: dict[str, Any] = field(default_factory=dict)
     source: Path | None = None
+    leader_speed_limit: np.ndarray | None = None
+    out_of_reach: list[int] = field(default_factory=list)
 
     @property
     def n_steps(self) -> int:
@@ -61,3 +68,12 @@ class Scenario:
         """The target shown at time ``t``: target ``floor(t / target_duration)``, the last after the end."""
         k = int(np.floor(t / self.target_duration + 1e-9)) if self.target_duration > 0 else 0
         return self.targets[min(max(k, 0), len(self.targets) - 1)]
+
+    def targets_at(self, t: np.ndarray) -> np.ndarray:
+        """:meth:`target_at` of every time of ``t`` (K,) at once, (K × m)."""
+        t = np.asarray(t, dtype=float)
+        if self.target_duration > 0:
+            k = np.floor(t / self.target_duration + 1e-9).astype(np.int64)
+        else:
+            k = np.zeros(t.shape, dtype=np.int64)
+        return self.targets[np.clip(k, 0, len(self.targets) - 1)]

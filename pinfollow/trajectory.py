@@ -16,8 +16,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from .csvtable import read_numeric_csv
 from .errors import PinfollowError
 from .files import atomic_open
+from .task import AXIS_NAMES
 
 
 def coordinate_names(model: pin.Model, prefix: str, tangent: bool) -> list[str]:
@@ -120,31 +122,28 @@ class Trajectory:
     def read_csv(cls, path: str | os.PathLike[str]) -> Trajectory:
         """Read a CSV written by :meth:`write_csv`.
 
+        The file is read with :func:`pinfollow.csvtable.read_numeric_csv` (a binary or
+        garbage file is refused by line and column, its content never quoted).
+
         Raises:
-            PinfollowError: When the file is missing or lacks the contract's columns.
+            PinfollowError: When the file is missing, not a numeric table, or lacks the
+                contract's columns (the missing ones are named).
         """
         path = Path(path)
-        if not path.is_file():
-            raise PinfollowError(f"{path}: trajectory file not found")
-        with path.open(newline="") as fh:
-            reader = csv.reader(fh)
-            try:
-                header = next(reader)
-            except StopIteration:
-                raise PinfollowError(f"{path}: empty trajectory file") from None
-            rows = [r for r in reader if r]
-        try:
-            data = np.array(rows, dtype=float).reshape(len(rows), len(header))
-        except ValueError as exc:
-            raise PinfollowError(f"{path}: not a numeric trajectory table ({exc})") from exc
+        header, data = read_numeric_csv(path, what="trajectory")
         col = {name: i for i, name in enumerate(header)}
         if "t" not in col:
-            raise PinfollowError(f"{path}: no 't' column; columns: {', '.join(header)}")
+            raise PinfollowError(f"{path}: no 't' column; not a trajectory written by pinfollow")
 
         def group(prefix: str) -> list[str]:
             return [h for h in header if h.startswith(prefix + ".")]
 
         axes = [h.split(".", 1)[1] for h in group("x")]
+        if not axes or any(a not in AXIS_NAMES for a in axes) or len(set(axes)) != len(axes):
+            raise PinfollowError(
+                f"{path}: expected task position columns among x.x, x.y, x.z; "
+                "not a trajectory written by pinfollow"
+            )
         q_names, qdot_names = group("q"), group("qdot")
         known = {"t", *q_names, *qdot_names}
         for prefix in ("x", "xdot", "vF", "xd"):
@@ -155,7 +154,7 @@ class Trajectory:
             known.update(names)
 
         def take(names: list[str]) -> np.ndarray:
-            return data[:, [col[n] for n in names]] if names else np.zeros((len(rows), 0))
+            return data[:, [col[n] for n in names]] if names else np.zeros((len(data), 0))
 
         return cls(
             t=data[:, col["t"]].copy(),

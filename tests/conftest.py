@@ -135,3 +135,37 @@ def make_run_dir(tmp_path_factory):
         return out
 
     return make
+
+
+def _mount(args: list[str]) -> bool:
+    try:
+        done = subprocess.run(args, capture_output=True, timeout=30)
+    except (OSError, subprocess.SubprocessError):
+        return False
+    return done.returncode == 0
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A real filesystem of 256 kB (a tmpfs), to fill up; skipped where mounting is not allowed."""
+    point = tmp_path / "disk"
+    point.mkdir()
+    if not _mount(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(point)]):
+        pytest.skip("cannot mount a tmpfs here (needs root or CAP_SYS_ADMIN)")
+    yield point
+    _mount(["umount", "-l", str(point)])
+
+
+@pytest.fixture
+def read_only_disk(tmp_path):
+    """A real read-only filesystem holding an empty folder ``old/``; skipped where mounting is not allowed."""
+    point = tmp_path / "ro"
+    point.mkdir()
+    if not _mount(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(point)]):
+        pytest.skip("cannot mount a tmpfs here (needs root or CAP_SYS_ADMIN)")
+    (point / "old").mkdir()
+    if not _mount(["mount", "-o", "remount,ro", str(point)]):
+        _mount(["umount", "-l", str(point)])
+        pytest.skip("cannot remount read-only here")
+    yield point
+    _mount(["umount", "-l", str(point)])

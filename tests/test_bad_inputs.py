@@ -201,17 +201,69 @@ def test_bad_config(overrides, cls, parts):
         assert part in message
 
 
+def alias_bomb(key: str, levels: int = 9) -> str:
+    """A few hundred bytes of nested anchors and aliases under ``key`` (10**levels values)."""
+    lines = [f"{key}:", '  l0: &l0 "lol"']
+    for i in range(1, levels):
+        lines.append(f"  l{i}: &l{i} [" + ", ".join([f"*l{i - 1}"] * 10) + "]")
+    lines.append("  top: [" + ", ".join([f"*l{levels - 1}"] * 10) + "]")
+    return "\n".join(lines) + "\n"
+
+
 YAML_CASES = [
     ("not YAML", "model: [unclosed\n", ["not valid YAML", "line"]),
     ("a list at the top", "- 1\n- 2\n", ["expected a mapping of sections"]),
     ("python object tag", "model: !!python/object/apply:os.system ['true']\n", ["not valid YAML"]),
+    (
+        "alias bomb in description",
+        alias_bomb("description"),
+        ["description", "aliases (&anchor / *alias) expand to", "at most 100,000 more"],
+    ),
+    ("recursive alias", "model: &m {urdf: *m}\n", ["model", "recursive structure"]),
+    (
+        "duplicate key",
+        "follower:\n  alpha: 10\n  type: intent-filter\n  alpha: 40\n",
+        ["follower.alpha", "duplicate key 'alpha' on lines 2 and 4"],
+    ),
+    ("duplicate section", "task: {}\nmodel: {}\ntask: {}\n", ["task", "lines 1 and 3"]),
+    (
+        "integer of 500 digits",
+        "follower:\n  alpha: " + "9" * 500 + "\n",
+        ["follower.alpha", "an integer literal of 500 digits", "at most 40"],
+    ),
+    (
+        "integer of 5000 digits",
+        "simulation: {dt: " + "1" * 5000 + "}\n",
+        ["simulation.dt", "5000 digits"],
+    ),
+    (
+        "number beyond the float range",
+        "follower: {alpha: 1e999}\n",
+        ["follower.alpha", "beyond the float range", ".inf"],
+    ),
+    (
+        "lists nested 5000 deep",
+        "simulation:\n  initial: " + "[" * 5000 + "]" * 5000 + "\n",
+        ["simulation.initial[0]", "nested more than 64 levels deep", "line 2"],
+    ),
+    (
+        "mappings nested 3000 deep",
+        "a: " + "{b: " * 3000 + "1" + "}" * 3000 + "\n",
+        ["a.b.b.b", "nested more than 64 levels deep"],
+    ),
+    ("a list as a key", "? [a, b]\n: 1\n", ["a key must be a plain name or number"]),
+    ("binary file", bytes(range(256)), ["not a text file (byte 128 is not UTF-8)"]),
+    ("larger than 4 MiB", "# " + "x" * (4 * 1024 * 1024) + "\n", ["larger than 4 MiB"]),
 ]
 
 
 @pytest.mark.parametrize("text, parts", [c[1:] for c in YAML_CASES], ids=[c[0] for c in YAML_CASES])
 def test_bad_yaml_file(tmp_path, text, parts):
     path = tmp_path / "bad.yaml"
-    path.write_text(text)
+    if isinstance(text, bytes):
+        path.write_bytes(text)
+    else:
+        path.write_text(text)
     with pytest.raises(pf.PinfollowError) as info:
         pf.load_config(path)
     assert type(info.value) is pf.ConfigError
@@ -222,7 +274,7 @@ def test_bad_yaml_file(tmp_path, text, parts):
 JOINT = '<joint name="j" type="revolute"><parent link="a"/><child link="{child}"/>'
 URDF_CASES = [
     ("missing file", None, ["nothere.urdf", "not found"]),
-    ("not XML", "this is not xml <<", ["Pinocchio cannot read this URDF"]),
+    ("not XML", "this is not xml <<", ["not well-formed XML", "line 1"]),
     (
         "revolute without limits",
         '<robot name="r"><link name="a"/><link name="b"/>'

@@ -72,7 +72,9 @@ def test_unknown_joint_type(tmp_path) -> None:
 def test_joint_loop_without_root(tmp_path) -> None:
     loop = '<joint name="j3" type="fixed"><parent link="c"/><child link="a"/></joint>'
     path = _write(tmp_path, "loop", extra=loop)
-    with pytest.raises(ModelError, match=r"loop.urdf: the joints 'j1' .*'j2' .*'j3' .* form a cycle"):
+    with pytest.raises(
+        ModelError, match=r"loop.urdf: the joints 'j1' .*'j2' .*'j3' .* form a cycle"
+    ):
         load_robot(path)
 
 

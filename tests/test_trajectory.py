@@ -92,7 +92,7 @@ def test_read_csv_errors(tmp_path):
         pf.Trajectory.read_csv(missing)
     text = tmp_path / "text.csv"
     text.write_text("t,x.x,xdot.x,vF.x,xd.x\n0,a,2,3,4\n")
-    with pytest.raises(pf.PinfollowError, match="numeric"):
+    with pytest.raises(pf.PinfollowError, match="line 2, column 2: not a number"):
         pf.Trajectory.read_csv(text)
     no_t = tmp_path / "no_t.csv"
     no_t.write_text("x.x,xdot.x,vF.x,xd.x\n1,2,3,4\n")

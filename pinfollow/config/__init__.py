@@ -20,10 +20,19 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from ..guard import GuardedFollower
+from ..memory import memory_problem, row_floats
 from ..scenario import Scenario
-from .agents import LEADER_TYPES, PinfollowWarning, build_follower, build_leader, warn_conditions
+from .agents import (
+    LEADER_TYPES,
+    SIMULATED_LEADERS,
+    PinfollowWarning,
+    build_follower,
+    build_leader,
+    warn_conditions,
+)
 from .model import build_robot
-from .problem import WEIGHT_MAX, WEIGHT_MIN, build_problem
+from .problem import WEIGHT_MAX, WEIGHT_MIN, build_problem, check_reach
 from .reader import Reader
 from .safety import (
     DEFAULT_MAX_FAULTS,
@@ -124,7 +133,9 @@ def build_scenario(
 
     follower, resolved["follower"] = build_follower(r, problem, sim.damping)
     ftype, alpha = resolved["follower"]["type"], resolved["follower"].get("alpha")
-    lead = build_leader(r, problem, sim.damping, follower, ftype, base=base, dt=sim.dt)
+    lead = build_leader(
+        r, problem, sim.damping, follower, ftype, base=base, dt=sim.dt, duration=sim.duration
+    )
     resolved["leader"] = lead.resolved
     sim.set_initial(model, lead.initial)
     gains = problem.posture.gains[problem.partition.active_idx]
@@ -141,6 +152,15 @@ def build_scenario(
     measurement = build_measurement(r, sensor, problem.task.dim, sim.dt)
     if measurement is not None:
         resolved["simulation"]["measurement"] = copy.deepcopy(dict(sensor))
+    n_diag = len(follower.diagnostic_names) if isinstance(follower, GuardedFollower) else 0
+    floats = row_floats(model.nq, model.nv, problem.task.dim, n_diag, measurement is not None)
+    too_big = memory_problem(round(sim.duration / sim.dt) + 1, floats)
+    if too_big:
+        raise r.error("simulation.duration", too_big)
+    out_of_reach = check_reach(problem, sim.q0, file)
+    speed_limit = None
+    if observed is not None and resolved["leader"]["type"] in SIMULATED_LEADERS:
+        speed_limit = observed.velocity[: problem.partition.n_leader].copy()
 
     return Scenario(
         robot=robot,
@@ -157,4 +177,6 @@ def build_scenario(
         measurement=measurement,
         config=resolved,
         source=Path(source) if source else None,
+        leader_speed_limit=speed_limit,
+        out_of_reach=out_of_reach,
     )

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import suggest
+from ..errors import PinfollowWarning, suggest
 from ..followers import (
     FOLLOWER_TYPES,
     CentralizedFollower,
@@ -34,14 +34,13 @@ from .problem import Problem, joint_weights
 from .reader import Reader, kind, located
 
 LEADER_TYPES = ("paper", "simulated-human", "recorded")
+#: Leaders that model a person and keep to the velocity limits of their joints (a
+#: recording is replayed as it was).
+SIMULATED_LEADERS = ("paper", "simulated-human")
 #: Follower types that filter the leader's intent with a rate α (eq. 6, line 3).
 ALPHA_TYPES = ("intent-filter", "synergy-only", "nullspace-only")
 #: Default α [1/s].
 DEFAULT_ALPHA = 10.0
-
-
-class PinfollowWarning(UserWarning):
-    """A config that runs but breaks an assumption of the paper's analysis."""
 
 
 def build_follower(
@@ -168,6 +167,7 @@ def build_leader(
     *,
     base: Path,
     dt: float,
+    duration: float = np.inf,
 ) -> LeaderSection:
     """``leader:`` → the leader agent (``paper``, ``simulated-human`` or ``recorded``).
 
@@ -179,6 +179,7 @@ def build_leader(
         ftype: The follower's type.
         base: Folder that ``leader.recording`` is relative to.
         dt: The simulation's time step [s].
+        duration: The simulation's length [s] (a recording is read up to its end).
 
     Raises:
         ConfigError: An unknown type or assumption, invalid weights, participant or
@@ -196,7 +197,7 @@ def build_leader(
     )
     resolved: dict[str, Any] = {"type": ltype, "assumes": assumes, "weights": over}
     if ltype == "recorded":
-        return _recorded_leader(r, lead, problem, follower, base, dt, resolved)
+        return _recorded_leader(r, lead, problem, follower, base, dt, resolved, duration)
     if ltype == "simulated-human":
         return _simulated_human(
             r, lead, problem, damping, follower, ftype, over, synergy, resolved, dt
@@ -216,6 +217,7 @@ def _recorded_leader(
     base: Path,
     dt: float,
     resolved: dict[str, Any],
+    duration: float = np.inf,
 ) -> LeaderSection:
     """``leader.type: recorded``: replays ``leader.recording``, which also sets q0 of its joints."""
     model, partition = problem.model, problem.partition
@@ -226,7 +228,7 @@ def _recorded_leader(
         if joint.nq != 1 or joint.nv != 1:
             raise r.error("leader.recording", f"joint {name!r} has more than one coordinate")
     with located(r, "leader.recording"):
-        times, angles = read_recording(path, partition.leader_names)
+        times, angles = read_recording(path, partition.leader_names, until=duration + dt)
         leader = RecordedLeader(partition, times, angles, dt)
     start = leader.position(0.0)
     initial = {

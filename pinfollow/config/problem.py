@@ -7,15 +7,17 @@ targets x_d (eq. 2), the posture qÌ‚ with its gains K and the weights W (eq. 4â€
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from ..errors import PinfollowError, UnknownJointError
+from ..errors import PinfollowError, PinfollowWarning, UnknownJointError
 from ..partition import JointPartition, tangent_vector
 from ..posture import Posture, posture_from_names
+from ..reach import reach_bound
 from ..task import FrameTask
 from .reader import Reader, kind, located
 
@@ -234,3 +236,26 @@ def _weight_range(r: Reader, key: str, values: Mapping[str, Any]) -> None:
                     f"expected 0, inf or a weight between {WEIGHT_MIN:g} and {WEIGHT_MAX:g}, "
                     f"got {w:g} (0 is the limit w -> 0, inf a joint that does not move)",
                 )
+
+
+def check_reach(problem: Problem, q0: np.ndarray, file: str | None) -> list[int]:
+    """Warn about each target outside the chain's reach (:mod:`pinfollow.reach`).
+
+    Returns:
+        The indices of those targets.
+    """
+    bound = reach_bound(problem.model, problem.task.frame_id, problem.active, q0)
+    far = bound.out_of_reach(problem.targets, problem.task.axis_index)
+    where = f"{file}: " if file else ""
+    for i in far:
+        target = ", ".join(f"{v:g}" for v in problem.targets[i])
+        warnings.warn(
+            f"{where}task.targets[{i}] = [{target}] is out of reach: "
+            f"{bound.distance(problem.targets[i], problem.task.axis_index):.4g} m from the "
+            f"{bound.first_joint} joint on the axes {', '.join(problem.task.axes)}, and frame "
+            f"{problem.task.frame!r} stays within {bound.radius:.4g} m of it (the lengths "
+            f"from {bound.first_joint} to the frame); the run will end short of it",
+            PinfollowWarning,
+            stacklevel=4,
+        )
+    return far

@@ -1,10 +1,12 @@
 """Entry point of the viewer server process: meshcat's ZMQ/WebSocket bridge on loopback.
 
 Run by :class:`pinfollow.viz.server.ViewerServer` as
-``python -m pinfollow.viz._serve --ready FILE --parent PID``. Unlike meshcat's own
-launcher it binds both the ZMQ socket and the HTTP server to 127.0.0.1 only, on ports the
-operating system picks, reports its URLs through the ``--ready`` file (never through a
-pipe), and exits on SIGTERM, SIGINT or when its parent process is gone.
+``python -m pinfollow.viz._serve --ready FILE --parent PID [--folder DIR]``. Unlike
+meshcat's own launcher it binds both the ZMQ socket and the HTTP server to 127.0.0.1 only,
+on ports the operating system picks, reports its URLs through the ``--ready`` file (never
+through a pipe), and exits on SIGTERM, SIGINT or when its parent process is gone — then
+removing the parent's temporary ``--folder`` (its log and ready file), which the parent,
+killed, could not remove itself.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import signal
 import sys
 from pathlib import Path
@@ -77,7 +80,14 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--ready", required=True, type=Path, help="file to write the URLs to")
     parser.add_argument("--parent", type=int, default=os.getppid(), help="exit when it dies")
+    parser.add_argument(
+        "--folder",
+        type=Path,
+        default=None,
+        help="the parent's temporary folder, removed if it dies",
+    )
     args = parser.parse_args(argv)
+    orphaned = False
 
     bridge = LoopbackBridge()
     loop = tornado.ioloop.IOLoop.current()
@@ -89,7 +99,9 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, stop)
 
     def check_parent() -> None:
+        nonlocal orphaned
         if os.getppid() != args.parent:
+            orphaned = True
             loop.stop()
 
     tornado.ioloop.PeriodicCallback(check_parent, PARENT_POLL_MS).start()
@@ -102,6 +114,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         bridge.zmq_stream.close()
         bridge.zmq_socket.close(linger=0)
+        if orphaned and args.folder is not None:
+            shutil.rmtree(args.folder, ignore_errors=True)
     return 0
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import sys
 import time
@@ -14,8 +15,9 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..errors import ModelError, PinfollowError
-from ..files import write_text
+from ..errors import PinfollowError
+from ..files import check_writable_file, write_text
+from ..runfolder import check_complete
 from ..trajectory import Trajectory, coordinate_names
 from ._deps import require_meshcat
 from .animation import DEFAULT_FPS, build_animation, frame_rows
@@ -32,15 +34,11 @@ def visual_model_of(robot: Any) -> pin.GeometryModel:
     """
     if robot.visual_model is not None:
         return robot.visual_model
-    try:
-        return pin.buildGeomFromUrdf(
-            robot.model,
-            str(robot.urdf_path),
-            pin.GeometryType.VISUAL,
-            package_dirs=[str(d) for d in robot.package_dirs],
-        )
-    except (ValueError, RuntimeError) as exc:
-        raise ModelError(f"{robot.urdf_path}: cannot build the visual model: {exc}") from exc
+    from ..meshes import mesh_roots
+    from ..robot import load_visual_model
+
+    roots = robot.mesh_roots or mesh_roots(robot.urdf_path, [])
+    return load_visual_model(robot.model, robot.urdf_path, robot.package_dirs, roots)
 
 
 def scenario_scene(vis: Any, scenario: Any, q0: np.ndarray | None = None) -> RobotScene:
@@ -78,6 +76,8 @@ def load_run(run_dir: str | os.PathLike[str]) -> tuple[Any, Trajectory]:
     """The scenario (``config.yaml``, with visuals) and the trajectory of a run directory.
 
     Raises:
+        IncompleteRunError: The folder holds a failed, killed or unfinished run
+            (:func:`pinfollow.runfolder.check_complete`).
         PinfollowError: When the directory lacks its files or they do not match.
     """
     from ..config import load_config
@@ -85,7 +85,10 @@ def load_run(run_dir: str | os.PathLike[str]) -> tuple[Any, Trajectory]:
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise PinfollowError(f"{run_dir}: not a run directory")
-    missing = [n for n in ("config.yaml", "trajectory.csv") if not (run_dir / n).is_file()]
+    check_complete(run_dir)
+    missing = [
+        n for n in ("config.yaml", "trajectory.csv", "metrics.json") if not (run_dir / n).is_file()
+    ]
     if missing:
         raise PinfollowError(
             f"{run_dir}: missing {', '.join(missing)} "
@@ -95,10 +98,14 @@ def load_run(run_dir: str | os.PathLike[str]) -> tuple[Any, Trajectory]:
     traj = Trajectory.read_csv(run_dir / "trajectory.csv")
     expected = coordinate_names(scenario.robot.model, "q", tangent=False)
     if list(traj.q_names) != expected:
+        missing = [n for n in expected if n not in traj.q_names]
+        extra = len([n for n in traj.q_names if n not in expected])
+        why = f"missing {', '.join(missing)}" if missing else "in another order"
+        if extra:
+            why += f"{'; ' if missing else ', and '}{extra} column(s) not of the model"
         raise PinfollowError(
-            f"{run_dir / 'trajectory.csv'}: its configuration columns "
-            f"({', '.join(traj.q_names)}) do not match the model of config.yaml "
-            f"({', '.join(expected)})"
+            f"{run_dir / 'trajectory.csv'}: its configuration columns do not match the model "
+            f"of config.yaml (expected {', '.join(expected)}; {why})"
         )
     return scenario, traj
 
@@ -117,8 +124,7 @@ def record_playback(
     The animation plays once (``speed`` run seconds per second) when ``play``, else waits
     for the viewer's play button; when it is not running the scene shows the final state.
     """
-    if not speed > 0:
-        raise PinfollowError(f"speed must be positive, got {speed}")
+    check_speed(speed)
     scene = scenario_scene(vis, scenario, q0=traj.q[0])
     model = scenario.robot.model
     trail = frame_positions(model, scene.spec.frame, traj.q)
@@ -151,8 +157,14 @@ def export_html(
 
     Returns:
         The path written.
+
+    Raises:
+        OutputError: ``html`` is a folder or cannot be written (checked before anything).
+        IncompleteRunError: ``run_dir`` does not hold a complete run.
     """
     meshcat = require_meshcat()
+    check_writable_file(html, "--html")
+    check_speed(speed)
     scenario, traj = load_run(run_dir)
     recorder = SceneRecorder()
     vis = meshcat.Visualizer(window=recorder)
@@ -160,6 +172,17 @@ def export_html(
     path = Path(html)
     write_text(path, recorder.get_scene(title=f"pinfollow: {Path(run_dir).resolve().name}"))
     return path
+
+
+def check_speed(speed: float) -> float:
+    """``speed`` must be a positive finite number of run seconds per second.
+
+    Raises:
+        PinfollowError: NaN, zero, negative or infinite.
+    """
+    if not (isinstance(speed, (int, float)) and 0 < speed < math.inf):
+        raise PinfollowError(f"--speed: expected a positive finite number, got {speed!r}")
+    return float(speed)
 
 
 def announce(url: str, open_browser: bool) -> None:
@@ -180,6 +203,7 @@ def serve_playback(
     run_dir: str | os.PathLike[str], *, speed: float = 1.0, open_browser: bool = False
 ) -> Iterator[ViewerServer]:
     """A running server showing the replay of ``run_dir``; stopped when the block exits."""
+    check_speed(speed)
     scenario, traj = load_run(run_dir)
     with ViewerServer() as server:
         record_playback(server.visualizer(), scenario, traj, speed=speed)

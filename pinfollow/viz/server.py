@@ -5,6 +5,12 @@ once the pipe is full) and its web server listens on every interface. :class:`Vi
 starts :mod:`pinfollow.viz._serve` instead: output goes to a log file, both sockets are
 bound to 127.0.0.1 on free ports, and the process is stopped when the context exits, at
 interpreter exit, on SIGTERM/SIGHUP, and by itself when its parent dies.
+
+The log and the ready file live in a temporary folder ``pinfollow-viewer-PID-XXXX``
+(PID: the owner's process). It is removed when the server is closed; when the owner is
+killed outright (SIGKILL) the server removes it as it exits, and when both were killed,
+the next :meth:`ViewerServer.start` removes folders of owners and servers that are gone
+(:func:`sweep_stale_folders`).
 """
 
 from __future__ import annotations
@@ -31,6 +37,9 @@ STARTUP_TIMEOUT = 30.0
 #: Milliseconds a viewer command may take before the server counts as gone.
 COMMAND_TIMEOUT_MS = 10_000
 
+#: Name prefix of the servers' temporary folders (followed by the owner's pid).
+FOLDER_PREFIX = "pinfollow-viewer-"
+
 _RUNNING: weakref.WeakSet[ViewerServer] = weakref.WeakSet()
 _HANDLERS_INSTALLED = False
 
@@ -55,6 +64,57 @@ def _install_signal_handlers() -> None:
             signal.signal(sig, _exit_on_signal)
     atexit.register(_close_all)
     _HANDLERS_INSTALLED = True
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def sweep_stale_folders(root: str | os.PathLike[str] | None = None) -> list[Path]:
+    """Remove viewer folders whose owner and server processes are both gone.
+
+    Only this user's folders named ``pinfollow-viewer-PID-XXXX`` are considered; the
+    server's pid is read from the folder's ready file (a folder without one is removed
+    once its owner is gone).
+
+    Args:
+        root: The folder holding them (default: the system's temporary folder).
+
+    Returns:
+        The folders removed.
+    """
+    base = Path(root) if root is not None else Path(tempfile.gettempdir())
+    removed = []
+    try:
+        entries = list(base.iterdir())
+    except OSError:
+        return removed
+    for entry in entries:
+        if not entry.name.startswith(FOLDER_PREFIX) or entry.is_symlink():
+            continue
+        owner, _, _ = entry.name[len(FOLDER_PREFIX) :].partition("-")
+        try:
+            mine = entry.is_dir() and entry.stat().st_uid == os.getuid()
+        except OSError:
+            continue
+        if not (mine and owner.isdigit()) or _alive(int(owner)):
+            continue
+        server = None
+        try:
+            server = int(json.loads((entry / "ready.json").read_text()).get("pid"))
+        except (OSError, ValueError, TypeError, AttributeError):
+            pass
+        if server is not None and _alive(server):
+            continue
+        shutil.rmtree(entry, ignore_errors=True)
+        removed.append(entry)
+    return removed
 
 
 class ViewerServer:
@@ -101,7 +161,8 @@ class ViewerServer:
             return self
         require_meshcat()
         _install_signal_handlers()
-        self._tmpdir = Path(tempfile.mkdtemp(prefix="pinfollow-viewer-"))
+        sweep_stale_folders()
+        self._tmpdir = Path(tempfile.mkdtemp(prefix=f"{FOLDER_PREFIX}{os.getpid()}-"))
         ready = self._tmpdir / "ready.json"
         self.log_path = self._tmpdir / "server.log"
         env = dict(os.environ)
@@ -119,6 +180,8 @@ class ViewerServer:
                     str(ready),
                     "--parent",
                     str(os.getpid()),
+                    "--folder",
+                    str(self._tmpdir),
                 ],
                 stdin=subprocess.DEVNULL,
                 stdout=log,
