@@ -275,6 +275,7 @@ def _report_run(scenario, traj, metrics: dict, path: Path) -> None:  # noqa: ANN
 def cmd_check(args: argparse.Namespace) -> int:
     """``pinfollow check``: build the scenario (model, names, values) without running it."""
     from .config import load_config
+    from .reach import reach_bound
 
     path = _config_path(args.config)
     s = load_config(path, args.overrides)
@@ -289,6 +290,15 @@ def cmd_check(args: argparse.Namespace) -> int:
         f"  task       frame {s.task.frame!r} on axes {', '.join(s.task.axes)}; {len(s.targets)} target(s)"
     )
     print(f"  run        {s.n_steps} steps of {s.dt:g} s")
+    bound = reach_bound(
+        model, s.task.frame_id, s.partition.leader_names + s.partition.follower_names, s.q0
+    )
+    if math.isfinite(bound.radius) and bound.first_joint is not None:
+        far = ", ".join(str(i) for i in s.out_of_reach) or "none"
+        print(
+            f"  reach      frame {s.task.frame!r} within {bound.radius:.4g} m of joint "
+            f"{bound.first_joint!r}; targets out of reach: {far}"
+        )
     limits = getattr(s.follower, "limits", None)
     if limits is not None:
         shown = ", ".join(

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import csv
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -36,6 +37,7 @@ def read_numeric_csv(
     what: str = "table",
     stop_column: str | None = None,
     stop_at: float = np.inf,
+    check_header: Callable[[list[str]], None] | None = None,
 ) -> tuple[list[str], np.ndarray]:
     """Read a CSV file of a header and rows of numbers.
 
@@ -45,6 +47,8 @@ def read_numeric_csv(
         stop_column: A column (``"t"``): reading stops after the first row whose value
             there is at least ``stop_at`` (that row is kept).
         stop_at: See ``stop_column``.
+        check_header: Called with the column names as soon as they are read (to refuse a
+            file without the columns needed before reading its rows).
 
     Returns:
         The column names (stripped) and the rows (K × columns), floats (``nan`` and
@@ -96,6 +100,8 @@ def read_numeric_csv(
                 raise PinfollowError(f"{path}: line {line_no} is not a CSV line") from None
             if header is None:
                 header = [f.strip() for f in fields]
+                if check_header is not None:
+                    check_header(header)
                 if stop_column is not None and stop_column in header:
                     stop_index = header.index(stop_column)
                 continue

@@ -479,25 +479,28 @@ def read_recording(
             times not finite and increasing.
     """
     path = Path(path)
-    header, data = read_numeric_csv(path, what="recording", stop_column="t", stop_at=until)
-    col = {h: i for i, h in enumerate(header)}
-    missing = [] if "t" in col else ["t"]
-    idx = []
-    for name in joints:
-        key = f"q.{name}" if f"q.{name}" in col else name
-        if key in col:
-            idx.append(col[key])
-        else:
-            missing.append(f"q.{name} (or {name})")
-    if missing:
-        raise PinfollowError(
-            f"{path}: a recording needs the columns t and one per leader joint; missing "
-            f"{', '.join(missing)}"
-        )
+
+    def columns(header: list[str]) -> list[int]:
+        col = {h: i for i, h in enumerate(header)}
+        missing = [] if "t" in col else ["t"]
+        for name in joints:
+            if f"q.{name}" not in col and name not in col:
+                missing.append(f"q.{name} (or {name})")
+        if missing:
+            raise PinfollowError(
+                f"{path}: a recording needs the columns t and one per leader joint; missing "
+                f"{', '.join(missing)}"
+            )
+        return [col["t"]] + [col[f"q.{n}"] if f"q.{n}" in col else col[n] for n in joints]
+
+    header, data = read_numeric_csv(
+        path, what="recording", stop_column="t", stop_at=until, check_header=columns
+    )
+    idx = columns(header)
     if len(data) < 2:
         raise PinfollowError(f"{path}: a recording needs a header and at least two samples")
-    t = data[:, col["t"]]
-    angles = data[:, idx]
+    t = data[:, idx[0]]
+    angles = data[:, idx[1:]]
     bad = np.flatnonzero(~np.isfinite(t) | ~np.isfinite(angles).all(axis=1))
     if bad.size:
         raise PinfollowError(

@@ -45,6 +45,7 @@ from types import TracebackType
 
 from .errors import IncompleteRunError, OutputError, PinfollowError
 from .files import umask
+from .pids import pid_alive
 
 #: Marker file of a folder that does not hold a complete run (its text says why).
 INCOMPLETE = "INCOMPLETE"
@@ -54,16 +55,6 @@ STAGING = ".staging-"
 REPLACED = ".replaced-"
 #: Most characters of the marker's text read back.
 _MARKER_CHARS = 2000
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # someone else's process
-        return True
-    return True
 
 
 def _owner_tag() -> str:
@@ -302,7 +293,7 @@ def sweep_stale(path: str | os.PathLike[str]) -> list[Path]:
             if not entry.name.startswith(prefix) or not entry.is_dir() or entry.is_symlink():
                 continue
             pid = _owner_pid(entry.name[len(path.name) + 1 :], infix)
-            if pid is not None and not _pid_alive(pid):
+            if pid is not None and not pid_alive(pid):
                 shutil.rmtree(entry, ignore_errors=True)
                 removed.append(entry)
     return removed

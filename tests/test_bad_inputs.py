@@ -8,6 +8,8 @@ file, the dotted key, the joint or the measurement). The same table is in
 from __future__ import annotations
 
 import math
+import os
+import re
 import time
 from pathlib import Path
 
@@ -23,6 +25,7 @@ from pinfollow.config import apply_overrides
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "paper_3link.yaml"
 BASE = yaml.safe_load(CONFIG.read_text())
+SECRET = "TOPSECRET-7f3a"
 Q0 = np.array([0.0, -2.748893571891069, 0.5235987755982988])
 
 
@@ -292,16 +295,166 @@ URDF_CASES = [
 ]
 
 
+LIMIT = '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/>'
+
+
+def joints(*edges: tuple[str, str, str]) -> str:
+    """Links and revolute joints ``(name, parent, child)`` of a URDF body."""
+    links = sorted({link for _, p, c in edges for link in (p, c)})
+    body = "".join(f'<link name="{n}"/>' for n in links)
+    for name, parent, child in edges:
+        body += (
+            f'<joint name="{name}" type="revolute"><parent link="{parent}"/>'
+            f'<child link="{child}"/>{LIMIT}</joint>'
+        )
+    return f'<robot name="r">{body}</robot>'
+
+
+BODY = '<link name="a"/><link name="b"/>' + JOINT.format(child="b") + LIMIT + "</joint>"
+URDF_CASES += [
+    (
+        "joints in a cycle (Pinocchio crashes)",
+        joints(("j0", "l2", "l0"), ("j1", "l1", "l0"), ("j2", "l0", "l2")),
+        ["the joints 'j0' (l2 -> l0), 'j2' (l0 -> l2) form a cycle", "an ancestor of its parent"],
+    ),
+    (
+        "a cycle of three joints below the root",
+        joints(("j0", "r", "a"), ("j1", "a", "b"), ("j2", "b", "c"), ("j3", "c", "a")),
+        ["'j1' (a -> b), 'j2' (b -> c), 'j3' (c -> a) form a cycle"],
+    ),
+    (
+        "a joint that is its own parent",
+        joints(("j0", "r", "a"), ("j1", "a", "a")),
+        ["joint 'j1' has the link 'a' as its own parent and child"],
+    ),
+    (
+        "billion laughs (entities)",
+        '<?xml version="1.0"?><!DOCTYPE robot [<!ENTITY l0 "lol">'
+        + "".join(f'<!ENTITY l{i} "{f"&l{i - 1};" * 10}">' for i in range(1, 10))
+        + ']><robot name="&l9;"/>',
+        ["document type declaration", "entities are never expanded"],
+    ),
+    (
+        "external entity",
+        '<?xml version="1.0"?><!DOCTYPE r [<!ENTITY x SYSTEM "file:///etc/hostname">]>'
+        '<robot name="&x;"/>',
+        ["document type declaration"],
+    ),
+    ("undeclared entity", '<robot name="&x;"/>', ["not well-formed XML: undefined entity"]),
+    (
+        "elements nested 10000 deep",
+        '<robot name="r">' + "<a>" * 10_000 + "</a>" * 10_000 + "</robot>",
+        ["nests elements more than 100 deep"],
+    ),
+    ("a file of 40 MB", 40 * 1024 * 1024, ["41943040 bytes", "more than 32 MiB is not read"]),
+]
+
+
 @pytest.mark.parametrize("text, parts", [c[1:] for c in URDF_CASES], ids=[c[0] for c in URDF_CASES])
 def test_bad_urdf(tmp_path, text, parts):
     path = tmp_path / ("nothere.urdf" if text is None else "bad.urdf")
-    if text is not None:
+    if isinstance(text, int):  # a sparse file of that size: nothing to write
+        with path.open("wb") as fh:
+            fh.truncate(text)
+    elif text is not None:
         path.write_text(text)
     with pytest.raises(pf.PinfollowError) as info:
         pf.load_robot(path)
     assert type(info.value) is pf.ModelError
     for part in [path.name, *parts]:
         assert part in str(info.value)
+
+
+# -- meshes of the visual model -------------------------------------------------------------
+
+MESH = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"
+MESH_CASES = [
+    (
+        "package:// climbing out",
+        "package://../../outside/secret.obj",
+        ["outside the model's folders"],
+    ),
+    ("relative path climbing out", "../../outside/secret.obj", ["outside the model's folders"]),
+    ("absolute path elsewhere", "{tmp}/outside/secret.obj", ["outside the model's folders"]),
+    ("file:// URL elsewhere", "file://{tmp}/outside/secret.obj", ["outside the model's folders"]),
+    (
+        "symbolic link out of the package",
+        "package://pkg/meshes/link.obj",
+        ["leads to {tmp}/outside/secret.obj"],
+    ),
+    ("a pipe inside the package", "package://pkg/meshes/fifo.obj", ["which is not a regular file"]),
+]
+
+
+def mesh_model(tmp_path: Path, filename: str) -> Path:
+    """``pkg/urdf/r.urdf`` whose link ``a`` shows ``filename``; ``pkg/meshes/m.obj``, a
+    symbolic link ``pkg/meshes/link.obj`` and a pipe ``pkg/meshes/fifo.obj``;
+    ``outside/secret.obj`` beside ``pkg``."""
+    for folder in ("pkg/urdf", "pkg/meshes", "outside"):
+        (tmp_path / folder).mkdir(parents=True, exist_ok=True)
+    (tmp_path / "pkg/meshes/m.obj").write_text(MESH)
+    (tmp_path / "outside/secret.obj").write_text(MESH + f"# {SECRET}\n")
+    if not (tmp_path / "pkg/meshes/link.obj").is_symlink():
+        (tmp_path / "pkg/meshes/link.obj").symlink_to(tmp_path / "outside/secret.obj")
+        os.mkfifo(tmp_path / "pkg/meshes/fifo.obj")
+    path = tmp_path / "pkg/urdf/r.urdf"
+    path.write_text(
+        f'<robot name="r"><link name="a"><visual><geometry><mesh filename="{filename}"/>'
+        "</geometry></visual></link>" + BODY[len('<link name="a"/>') :] + "</robot>"
+    )
+    return path
+
+
+@pytest.mark.parametrize("name, parts", [c[1:] for c in MESH_CASES], ids=[c[0] for c in MESH_CASES])
+def test_bad_mesh(tmp_path, name, parts):
+    path = mesh_model(tmp_path, name.format(tmp=tmp_path))
+    pf.load_robot(path)  # the kinematics read no mesh
+    with pytest.raises(pf.PinfollowError) as info:
+        pf.load_robot(path, with_visuals=True)
+    assert type(info.value) is pf.ModelError
+    for part in [str(path), "link 'a'", *(p.format(tmp=tmp_path) for p in parts)]:
+        assert part in str(info.value)
+
+
+# -- recordings -----------------------------------------------------------------------------
+
+RECORDED = ROOT / "configs" / "recorded_3link.yaml"
+RECORDING_CASES = [
+    (
+        "a text file",
+        f"{SECRET}: not a table\nsecond line\n",
+        ["missing t, q.hip (or hip), q.shoulder (or shoulder)"],
+    ),
+    ("a joint column missing", "t,q.hip\n0,0\n1,0\n", ["missing q.shoulder (or shoulder)"]),
+    ("a binary file", bytes(range(256)) * 8, ["a binary file (line 1)"]),
+    ("a huge line", "t," + "1" * (2 << 20) + "\n", ["line 1 is longer than 1048576 characters"]),
+    (
+        "letters among the numbers",
+        f"t,hip,shoulder\n0,0,0\n1,{SECRET},0\n",
+        ["line 3, column 2: not a number"],
+    ),
+    (
+        "times going back",
+        "t,hip,shoulder\n0,0,0\n1,0,0\n0.5,0,0\n",
+        ["sample 3 is not after the one before"],
+    ),
+    ("one sample", "t,hip,shoulder\n0,0,0\n", ["at least two samples"]),
+]
+
+
+@pytest.mark.parametrize(
+    "text, parts", [c[1:] for c in RECORDING_CASES], ids=[c[0] for c in RECORDING_CASES]
+)
+def test_bad_recording(tmp_path, text, parts):
+    rec = tmp_path / "rec.csv"
+    rec.write_bytes(text if isinstance(text, bytes) else text.encode())
+    with pytest.raises(pf.PinfollowError) as info:
+        pf.load_config(RECORDED, {"leader.recording": str(rec)})
+    assert type(info.value) is pf.ConfigError
+    message = str(info.value)
+    for part in [str(RECORDED), "leader.recording", str(rec), *parts]:
+        assert part in message
+    assert SECRET not in message
 
 
 def strict_guard():
@@ -339,14 +492,43 @@ def test_bad_measurement(args, parts):
         assert part in str(info.value)
 
 
+ALL_CASES = [CONFIG_CASES, YAML_CASES, URDF_CASES, MESH_CASES, RECORDING_CASES, MEASUREMENT_CASES]
+
+
 def test_the_table_has_at_least_30_cases():
-    n = len(CONFIG_CASES) + len(YAML_CASES) + len(URDF_CASES) + len(MEASUREMENT_CASES)
-    assert n >= 30
+    assert sum(len(cases) for cases in ALL_CASES) >= 30
+
+
+def test_the_docs_table_lists_every_case():
+    """docs/safety.md's bad-input table has one row per case, in the same order."""
+    text = (ROOT / "docs" / "safety.md").read_text()
+    table = re.split(r"\n##+ ", text.split("### The bad-input table", 1)[1], maxsplit=1)[0]
+    rows = [line for line in table.splitlines() if re.match(r"^\| \d+ \|", line)]
+    cases = [c[0] for cases in ALL_CASES for c in cases]
+    assert [int(r.split("|")[1]) for r in rows] == list(range(1, len(rows) + 1))
+    assert len(rows) == len(cases)
+    for row, case in zip(rows, cases, strict=True):
+        assert case in row.split("|")[3], (case, row)
+
+
+def test_the_docs_rows_of_the_command_line_cite_tests_that_exist():
+    """The second table (command line, outputs, processes) names a test in each row."""
+    text = (ROOT / "docs" / "safety.md").read_text()
+    table = text.split("### Command line, output files and processes", 1)[1].split("\n## ", 1)[0]
+    rows = [line for line in table.splitlines() if re.match(r"^\| \d+ \|", line)]
+    first = len([c for cases in ALL_CASES for c in cases]) + 1
+    assert [int(r.split("|")[1]) for r in rows] == list(range(first, first + len(rows)))
+    for row in rows:
+        cited = re.findall(r"`(test_\w+\.py)?::(test_\w+)`", row.split("|")[5])
+        assert cited, row
+        module = None
+        for file, name in cited:
+            module = file or module
+            source = (ROOT / "tests" / module).read_text()
+            assert f"def {name}(" in source, (module, name)
 
 
 # -- XML entity payloads --------------------------------------------------------------------
-
-SECRET = "TOPSECRET-7f3a"
 
 
 def xxe_urdf(tmp_path: Path) -> Path:

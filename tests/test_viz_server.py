@@ -7,6 +7,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import textwrap
 import time
 import urllib.request
@@ -155,28 +156,82 @@ CHILD = textwrap.dedent(
     import sys, time
     from pinfollow.viz.server import ViewerServer
     with ViewerServer() as server:
-        print(server.pid, flush=True)
+        print(server.pid, server.log_path.parent, flush=True)
         time.sleep(60)
     """
 )
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGKILL])
-def test_no_orphan_when_the_owner_is_stopped(sig):
+def start_owner() -> tuple[subprocess.Popen, int, Path]:
+    """A process owning a viewer server: (the owner, the server's pid, its temporary folder)."""
     env = dict(
         os.environ,
         PYTHONPATH=os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p),
     )
     owner = subprocess.Popen(
-        [sys.executable, "-c", CHILD], stdout=subprocess.PIPE, env=env, text=True
-    )
+        [sys.executable, "-c", CHILD], stdout=subprocess.PIPE, env=env, text=True,
+        start_new_session=True,
+    )  # fmt: skip
+    pid, folder = owner.stdout.readline().split()
+    return owner, int(pid), Path(folder)
+
+
+def wait_removed(path: Path, timeout: float = 30.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if not path.exists():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGKILL])
+def test_no_orphan_when_the_owner_is_stopped(sig):
+    owner, pid, folder = start_owner()
     try:
-        pid = int(owner.stdout.readline())
-        assert alive(pid)
+        assert alive(pid) and (folder / "server.log").is_file()
         owner.send_signal(sig)
         owner.wait(timeout=30)  # generous: a loaded machine can be slow to reap
         assert wait_gone(pid, timeout=5.0), f"server {pid} outlived its owner ({sig.name})"
+        # the owner removes its folder; killed outright, the server does it as it exits
+        assert wait_removed(folder), f"{folder} outlived its owner ({sig.name})"
     finally:
         if owner.poll() is None:
             owner.kill()
             owner.wait()
+
+
+def test_folders_of_an_owner_and_server_both_killed_are_swept_at_the_next_start():
+    owner, pid, folder = start_owner()
+    try:
+        os.killpg(owner.pid, signal.SIGKILL)  # owner and server at once: nobody cleans up
+        owner.wait(timeout=30)
+        assert wait_gone(pid, timeout=10.0)
+        assert folder.is_dir()
+        with ViewerServer() as server:
+            assert not folder.exists()
+            assert server.log_path.parent.name.startswith(f"pinfollow-viewer-{os.getpid()}-")
+            live = server.log_path.parent
+            from pinfollow.viz.server import sweep_stale_folders
+
+            assert live not in sweep_stale_folders()  # a live owner's folder stays
+            assert live.is_dir()
+    finally:
+        if owner.poll() is None:
+            owner.kill()
+            owner.wait()
+
+
+@pytest.mark.parametrize("speed", ["nan", "0", "-1", "inf", "fast"])
+def test_speed_is_refused_before_anything_starts(speed, make_run_dir, capsys):
+    from pinfollow.cli import main
+
+    before = set(server_processes())
+    folders = set(Path(tempfile.gettempdir()).glob("pinfollow-viewer-*"))
+    for args in (["view", str(make_run_dir(CONFIG, 0.1))], ["run", str(CONFIG), "--view"]):
+        with pytest.raises(SystemExit) as info:
+            main([*args, "--speed", speed])
+        assert info.value.code == 2
+        assert "argument --speed: expected a positive" in capsys.readouterr().err
+    assert set(server_processes()) <= before
+    assert set(Path(tempfile.gettempdir()).glob("pinfollow-viewer-*")) <= folders

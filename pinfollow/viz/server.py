@@ -30,6 +30,7 @@ from pathlib import Path
 from types import FrameType, TracebackType
 from typing import Any
 
+from ..pids import pid_alive
 from ._deps import ViewerError, require_meshcat
 
 #: Seconds to wait for the server to report its URLs.
@@ -66,16 +67,6 @@ def _install_signal_handlers() -> None:
     _HANDLERS_INSTALLED = True
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 def sweep_stale_folders(root: str | os.PathLike[str] | None = None) -> list[Path]:
     """Remove viewer folders whose owner and server processes are both gone.
 
@@ -103,14 +94,14 @@ def sweep_stale_folders(root: str | os.PathLike[str] | None = None) -> list[Path
             mine = entry.is_dir() and entry.stat().st_uid == os.getuid()
         except OSError:
             continue
-        if not (mine and owner.isdigit()) or _alive(int(owner)):
+        if not (mine and owner.isdigit()) or pid_alive(int(owner)):
             continue
         server = None
         try:
             server = int(json.loads((entry / "ready.json").read_text()).get("pid"))
         except (OSError, ValueError, TypeError, AttributeError):
             pass
-        if server is not None and _alive(server):
+        if server is not None and pid_alive(server):
             continue
         shutil.rmtree(entry, ignore_errors=True)
         removed.append(entry)
