@@ -20,6 +20,8 @@ from .files import write_json, write_text
 from .runfolder import INCOMPLETE, RunFolder, check_writable_folder
 
 EXIT_USER_ERROR = 2
+#: The files of a run folder (``pinfollow run --out``); a folder holding others is not replaced.
+RUN_FILES = ("config.yaml", "trajectory.csv", "metrics.json", "trajectory.png")
 
 
 def positive_number(text: str) -> float:
@@ -202,10 +204,10 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     path = _config_path(args.config)
     out = Path(args.out) if args.out else Path("runs") / path.stem
-    check_writable_folder(out, "--out")
+    check_writable_folder(out, "--out", RUN_FILES)
     scenario = load_config(path, args.overrides, with_visuals=args.view)
     try:
-        with RunFolder(out, key="--out") as folder:
+        with RunFolder(out, key="--out", replaces=RUN_FILES) as folder:
             write_text(folder.file("config.yaml"), dump_config(scenario.config))
             try:
                 if args.view:

@@ -40,6 +40,7 @@ import shutil
 import socket
 import tempfile
 import time
+from collections.abc import Collection
 from pathlib import Path
 from types import TracebackType
 
@@ -82,17 +83,38 @@ def _fsync_dir(path: Path) -> None:
             os.close(fd)
 
 
-def check_writable_folder(path: str | os.PathLike[str], key: str = "--out") -> Path:
+def check_writable_folder(
+    path: str | os.PathLike[str], key: str = "--out", replaces: Collection[str] | None = None
+) -> Path:
     """Check that a run folder can be made at ``path``, before anything runs.
 
+    Args:
+        path: The folder.
+        key: What named it (``--out``), for messages.
+        replaces: When given, the names of the files a previous folder of this kind holds:
+            an existing folder holding anything else is refused (a run replaces its folder
+            whole, so nothing else may be in it). ``None``: no check of the contents.
+
     Raises:
-        OutputError: ``path`` is a file, lies under a file, or its parent cannot be
-            written (naming ``key``, the path and the reason).
+        OutputError: ``path`` is a file, lies under a file, its parent cannot be written,
+            or it holds files that are not a run's (naming ``key``, the path and why).
     """
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise OutputError("is a file, not a folder", path, key)
-    for parent in path.parents:
+    if path.is_dir() and replaces is not None:
+        foreign = _foreign_entries(path, replaces)
+        if foreign:
+            shown = ", ".join(foreign[:5]) + (
+                f", ... ({len(foreign) - 5} more)" if len(foreign) > 5 else ""
+            )
+            raise OutputError(
+                f"holds {shown}, which no run writes; a run replaces its folder whole, so "
+                "name a new folder or one that holds a run",
+                path,
+                key,
+            )
+    for parent in Path(os.path.abspath(path)).parents:
         if parent.exists():
             if not parent.is_dir():
                 raise OutputError(
@@ -104,6 +126,24 @@ def check_writable_folder(path: str | os.PathLike[str], key: str = "--out") -> P
     return path
 
 
+def _foreign_entries(path: Path, replaces: Collection[str]) -> list[str]:
+    """Entries of ``path`` that are not files of a run (sub-folders end with ``/``)."""
+    allowed = {*replaces, INCOMPLETE}
+    out = []
+    try:
+        entries = sorted(path.iterdir())
+    except OSError:
+        return []
+    for entry in entries:
+        if entry.is_dir() and not entry.is_symlink():
+            out.append(entry.name + "/")
+        elif entry.name not in allowed and not (
+            entry.name.startswith(".") and entry.name.endswith(".tmp")
+        ):
+            out.append(entry.name)
+    return out
+
+
 class RunFolder:
     """The output folder of one run, written into a staging folder and renamed into place.
 
@@ -112,19 +152,31 @@ class RunFolder:
     :meth:`open`, then :meth:`commit`, :meth:`fail` or :meth:`discard` yourself.
 
     Args:
-        path: The folder the run ends up in (its parents are made).
+        path: The folder the run ends up in (its parents are made). A symbolic link to a
+            folder is followed: the folder it names is replaced, the link kept.
         key: What named the folder (``--out``), for error messages.
+        replaces: The names of the files a previous folder of this kind holds. An
+            existing folder at ``path`` is replaced whole, so it may hold only these (and
+            the marker); anything else — the user's own files, a sub-folder, ``--out .``
+            — is refused before anything is written.
 
     Attributes:
-        path: The final folder.
+        path: The final folder, as given.
         staging: The folder files are written to until the run is committed or failed
             (``None`` before :meth:`open` and after the end).
     """
 
-    def __init__(self, path: str | os.PathLike[str], *, key: str = "--out") -> None:
+    def __init__(
+        self, path: str | os.PathLike[str], *, key: str = "--out", replaces: Collection[str] = ()
+    ) -> None:
         self.path = Path(path)
         self.key = key
+        self.replaces = tuple(replaces)
         self.staging: Path | None = None
+        # where the rename happens: absolute, a symbolic link followed
+        self._target = Path(
+            os.path.realpath(self.path) if self.path.is_symlink() else os.path.abspath(self.path)
+        )
 
     # -- the life of a run folder -------------------------------------------------------
 
@@ -137,13 +189,13 @@ class RunFolder:
         """
         if self.staging is not None:
             return self
-        check_writable_folder(self.path, self.key)
-        parent = self.path.parent
+        check_writable_folder(self.path, self.key, self.replaces)
+        parent = self._target.parent
         try:
             parent.mkdir(parents=True, exist_ok=True)
-            sweep_stale(self.path)
+            sweep_stale(self._target)
             staging = Path(
-                tempfile.mkdtemp(prefix=f".{self.path.name}{STAGING}{_owner_tag()}-", dir=parent)
+                tempfile.mkdtemp(prefix=f".{self._target.name}{STAGING}{_owner_tag()}-", dir=parent)
             )
         except OSError as exc:
             raise OutputError(
@@ -247,12 +299,12 @@ class RunFolder:
 
     def _move_into_place(self, staging: Path) -> None:
         """Rename ``staging`` to ``path``; a previous folder there is renamed aside, then removed."""
-        target = self.path
+        target = self._target
         aside = None
         try:
             if target.exists() or target.is_symlink():
                 if not target.is_dir() or target.is_symlink():
-                    raise OutputError("is not a folder; it is left as it is", target, self.key)
+                    raise OutputError("is not a folder; it is left as it is", self.path, self.key)
                 aside = Path(
                     tempfile.mkdtemp(
                         prefix=f".{target.name}{REPLACED}{_owner_tag()}-", dir=target.parent
@@ -268,7 +320,7 @@ class RunFolder:
                 shutil.rmtree(aside, ignore_errors=True)
             raise OutputError(
                 f"cannot put the run in place: {exc.strerror or exc} (its files are in {staging})",
-                target,
+                self.path,
                 self.key,
             ) from None
         self.staging = None

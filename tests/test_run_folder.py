@@ -36,7 +36,11 @@ def test_commit_replaces_the_old_run_whole(tmp_path):
     out.mkdir()
     (out / "trajectory.csv").write_text("old")
     (out / "metrics.json").write_text("{}")
-    with RunFolder(out) as folder:
+    with pytest.raises(
+        pf.OutputError, match="holds metrics.json, trajectory.csv, which no run writes"
+    ):
+        RunFolder(out).open()  # by default only an empty folder is replaced
+    with RunFolder(out, replaces=("trajectory.csv", "metrics.json")) as folder:
         assert folder.staging is not None and folder.staging.parent == tmp_path
         assert (folder.staging / INCOMPLETE).is_file()
         assert (out / "trajectory.csv").read_text() == "old"  # untouched until the end
@@ -62,7 +66,7 @@ def test_a_failure_before_any_file_leaves_the_old_run(tmp_path):
     out = tmp_path / "run"
     out.mkdir()
     (out / "metrics.json").write_text('{"final_error": 1.0}')
-    with pytest.raises(KeyError), RunFolder(out):
+    with pytest.raises(KeyError), RunFolder(out, replaces=("metrics.json",)):
         raise KeyError("x")
     assert sorted(p.name for p in out.iterdir()) == ["metrics.json"]
     assert leftovers(tmp_path, "run") == []
@@ -165,3 +169,33 @@ def test_sigkill_mid_run_leaves_the_old_run_and_a_folder_view_refuses(tmp_path, 
     # the next run into the same folder removes what the killed one left
     assert main([*KILLED_RUN[3:], "--out", str(out), "--set", "simulation.duration=0.2"]) == 0
     assert not stale.exists() and leftovers(out.parent, out.name) == []
+
+
+def test_a_folder_holding_other_files_is_never_replaced(tmp_path, capsys, monkeypatch):
+    project = tmp_path / "project"
+    (project / "src").mkdir(parents=True)
+    (project / "notes.txt").write_text("mine")
+    monkeypatch.chdir(project)
+    for out in (".", str(project)):
+        assert main(run_args(out)) == 2
+        err = capsys.readouterr().err
+        assert f"--out {out}: holds notes.txt, src/, which no run writes" in err
+    assert sorted(p.name for p in project.iterdir()) == ["notes.txt", "src"]
+    assert leftovers(tmp_path, "project") == []
+
+
+def test_a_symbolic_link_to_a_run_folder_is_followed_and_kept(tmp_path, make_run_dir):
+    real = make_run_dir(PAPER_3LINK, 0.1)
+    link = tmp_path / "latest"
+    link.symlink_to(real)
+    assert main(run_args(str(link), "simulation.duration=0.2")) == 0
+    assert link.is_symlink() and link.resolve() == real.resolve()
+    assert len(pf.Trajectory.read_csv(link / "trajectory.csv")) == 21
+    assert leftovers(real.parent, real.name) == []
+
+
+def run_args(out: str, *sets: str) -> list[str]:
+    args = ["run", str(PAPER_3LINK), "--out", out, "--no-plot", "--set", "simulation.duration=0.1"]
+    for item in sets:
+        args += ["--set", item]
+    return args

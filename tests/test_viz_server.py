@@ -222,13 +222,18 @@ def test_folders_of_an_owner_and_server_both_killed_are_swept_at_the_next_start(
             owner.wait()
 
 
+@pytest.fixture(scope="module")
+def short_run(make_run_dir) -> Path:
+    return make_run_dir(CONFIG, 0.1)
+
+
 @pytest.mark.parametrize("speed", ["nan", "0", "-1", "inf", "fast"])
-def test_speed_is_refused_before_anything_starts(speed, make_run_dir, capsys):
+def test_speed_is_refused_before_anything_starts(speed, short_run, capsys):
     from pinfollow.cli import main
 
     before = set(server_processes())
     folders = set(Path(tempfile.gettempdir()).glob("pinfollow-viewer-*"))
-    for args in (["view", str(make_run_dir(CONFIG, 0.1))], ["run", str(CONFIG), "--view"]):
+    for args in (["view", str(short_run)], ["run", str(CONFIG), "--view"]):
         with pytest.raises(SystemExit) as info:
             main([*args, "--speed", speed])
         assert info.value.code == 2
