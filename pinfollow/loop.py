@@ -135,9 +135,13 @@ def simulate(scenario: Scenario, on_step: StepCallback | None = None) -> Traject
             x_d = xd_rec[k]
             J6 = pin.computeFrameJacobian(model, data, q, frame_id, pin.LOCAL_WORLD_ALIGNED)
             pos_rec[k] = data.oMf[frame_id].translation
-            qdot[lead] = leader.command(q, x_d, t_rec[k])
-            if caps is not None and _keep_to_speeds(qdot, lead, caps):
-                capped += 1
+            u_L = leader.command(q, x_d, t_rec[k])
+            if caps is not None:
+                scale = _speed_scale(u_L, caps)
+                if scale < 1.0:
+                    u_L = u_L * scale
+                    capped += 1
+            qdot[lead] = u_L
             if informed:
                 follower.set_target(x_d)
             observed = xdot_prev
@@ -170,19 +174,14 @@ def simulate(scenario: Scenario, on_step: StepCallback | None = None) -> Traject
     return record(n_rows)
 
 
-def _keep_to_speeds(qdot: np.ndarray, lead: np.ndarray, caps: list[float]) -> bool:
-    """Scale the leader's part of ``qdot`` (in place) so no coordinate exceeds its cap.
+def _speed_scale(u: np.ndarray, caps: list[float]) -> float:
+    """The factor (≤ 1) that brings every coordinate of ``u`` within its cap.
 
     A simulated person cannot move a joint faster than its velocity limit: a command
-    beyond it (a far target, a singular pose) is shrunk by one factor, its direction
-    kept. Returns whether it was.
+    beyond it (a far target, a singular pose) is shrunk by one factor, its direction kept.
     """
-    u = qdot[lead]
     scale = 1.0
     for value, cap in zip(u.tolist(), caps, strict=True):
-        if abs(value) > cap:
+        if value > cap or -value > cap:
             scale = min(scale, cap / abs(value))
-    if scale < 1.0:
-        qdot[lead] = u * scale
-        return True
-    return False
+    return scale
