@@ -37,7 +37,7 @@ def read_numeric_csv(
     what: str = "table",
     stop_column: str | None = None,
     stop_at: float = np.inf,
-    check_header: Callable[[list[str]], None] | None = None,
+    check_header: Callable[[list[str]], object] | None = None,
 ) -> tuple[list[str], np.ndarray]:
     """Read a CSV file of a header and rows of numbers.
 

@@ -48,12 +48,14 @@ class ReachBound:
     first_joint: str | None
     joints: tuple[str, ...]
 
-    def distance(self, target: np.ndarray, axis_index: Sequence[int]) -> float:
+    def distance(self, target: np.ndarray, axis_index: Sequence[int] | np.ndarray) -> float:
         """Distance [m] from ``center`` to ``target`` (given on the task axes)."""
         diff = self.center[np.asarray(axis_index, dtype=np.intp)] - np.asarray(target, float)
         return float(np.linalg.norm(diff))
 
-    def out_of_reach(self, targets: np.ndarray, axis_index: Sequence[int]) -> list[int]:
+    def out_of_reach(
+        self, targets: np.ndarray, axis_index: Sequence[int] | np.ndarray
+    ) -> list[int]:
         """Indices of the targets (G × m) farther from ``center`` than ``radius``."""
         if math.isinf(self.radius):
             return []

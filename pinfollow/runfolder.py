@@ -336,7 +336,7 @@ def sweep_stale(path: str | os.PathLike[str]) -> list[Path]:
         The folders removed.
     """
     path = Path(path)
-    removed = []
+    removed: list[Path] = []
     if not path.parent.is_dir():
         return removed
     for infix in (STAGING, REPLACED):

@@ -131,7 +131,7 @@ def read_urdf_tree(path: str | os.PathLike[str]) -> UrdfTree:
             "declarations are refused (entities are never expanded)"
         )
 
-    def refuse_entity(*_: object) -> None:
+    def refuse_entity(*_: object) -> int:
         raise _Refused("declares an entity; entities are never expanded")
 
     def start(tag: str, attrs: dict[str, str]) -> None:

@@ -105,7 +105,7 @@ class Reader:
         try:
             v = float(value)
         except OverflowError:  # an integer beyond the float range
-            digits = int(value.bit_length() * 0.30103) + 1
+            digits = int(int(value).bit_length() * 0.30103) + 1
             raise self.error(
                 key, f"expected a finite number, got an integer of about {digits} digits"
             ) from None

@@ -81,7 +81,7 @@ def sweep_stale_folders(root: str | os.PathLike[str] | None = None) -> list[Path
         The folders removed.
     """
     base = Path(root) if root is not None else Path(tempfile.gettempdir())
-    removed = []
+    removed: list[Path] = []
     try:
         entries = list(base.iterdir())
     except OSError:
