@@ -14,10 +14,15 @@ import traceback
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .errors import OutputError, PinfollowError
 from .files import write_json, write_text
 from .runfolder import INCOMPLETE, RunFolder, check_writable_folder
+
+if TYPE_CHECKING:
+    from .scenario import Scenario
+    from .trajectory import Trajectory
 
 EXIT_USER_ERROR = 2
 #: The files of a run folder (``pinfollow run --out``); a folder holding others is not replaced.
@@ -237,8 +242,13 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _write_outputs(
-    folder: RunFolder, scenario, traj, metrics: dict, path: Path, plot: bool
-) -> None:  # noqa: ANN001
+    folder: RunFolder,
+    scenario: Scenario,
+    traj: Trajectory,
+    metrics: dict,
+    path: Path,
+    plot: bool,
+) -> None:
     """trajectory.csv, metrics.json and (with ``plot``) trajectory.png into the run folder."""
     from .plotting import plot_trajectory
 
@@ -254,7 +264,7 @@ def _write_outputs(
         )
 
 
-def _report_run(scenario, traj, metrics: dict, path: Path) -> None:  # noqa: ANN001
+def _report_run(scenario: Scenario, traj: Trajectory, metrics: dict, path: Path) -> None:
     """The run's summary on stdout: metrics, safety, targets out of reach."""
     print(
         f"{path}: {len(traj)} steps of {scenario.dt:g} s, follower {scenario.config['follower']['type']}"
