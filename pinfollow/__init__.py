@@ -8,8 +8,10 @@ from .config import PinfollowWarning, build_scenario, load_config
 from .controller import Controller
 from .errors import (
     ConfigError,
+    IncompleteRunError,
     MeasurementError,
     ModelError,
+    OutputError,
     PartitionError,
     PinfollowError,
     UnknownFrameError,
@@ -50,6 +52,7 @@ __all__ = [
     "FrameTask",
     "Guard",
     "GuardSettings",
+    "IncompleteRunError",
     "IntentFilterFollower",
     "JointPartition",
     "Leader",
@@ -57,6 +60,7 @@ __all__ = [
     "MeasurementError",
     "ModelError",
     "NullspaceOnlyFollower",
+    "OutputError",
     "PaperLeader",
     "Parameter",
     "PartitionError",

@@ -13,6 +13,11 @@ follower behind its safety stage when the config's guard is on) and its real-tim
 the estimate built from the velocity it observed during the previous step (through
 ``scenario.measurement`` when the scenario simulates a noisy, biased or delayed sensor).
 
+A simulated leader keeps to its joints' velocity limits (``scenario.leader_speed_limit``):
+a command beyond them — a target out of reach, a pose near a singularity — is scaled
+down, its direction kept, and the steps where that happened are counted in
+``info["leader_speed_capped"]``.
+
 The controller's per-step record (``diagnostic_names`` and ``last_record``: the safety
 stage's conditioning, fault and saturation columns) is written to
 :attr:`Trajectory.extra <pinfollow.trajectory.Trajectory.extra>`, and what it keeps of the
@@ -80,7 +85,7 @@ def simulate(scenario: Scenario, on_step: StepCallback | None = None) -> Traject
     pos_rec = np.empty((n_rows, 3))  # the frame's world position; the task keeps `rows`
     vel_rec = np.empty((n_rows, 3))  # its linear velocity J6[:3] q̇
     vF_rec = np.empty((n_rows, m))
-    xd_rec = np.stack([scenario.target_at(t) for t in t_rec]) if n_rows else np.empty((0, m))
+    xd_rec = scenario.targets_at(t_rec)
 
     diag_names = controller.diagnostic_names
     diag_rec = np.full((n_rows, len(diag_names)), np.nan)
@@ -98,6 +103,8 @@ def simulate(scenario: Scenario, on_step: StepCallback | None = None) -> Traject
             "target_duration": scenario.target_duration,
             **controller.run_info(),
         }
+        if caps is not None:
+            info["leader_speed_capped"] = capped
         return Trajectory(
             t=t_rec[:k_done],
             q=q_rec[:k_done],
@@ -122,6 +129,9 @@ def simulate(scenario: Scenario, on_step: StepCallback | None = None) -> Traject
     lead_shape = (part.n_leader,)
     informed = controller.knows_target
     xdot_prev: np.ndarray | None = None
+    speed_cap = scenario.leader_speed_limit
+    caps = None if speed_cap is None else [float(c) for c in speed_cap]
+    capped = 0
     k = 0
     try:
         for k in range(n_rows):
@@ -132,6 +142,11 @@ def simulate(scenario: Scenario, on_step: StepCallback | None = None) -> Traject
             u_L = leader.command(q, x_d, t_rec[k])
             if not (type(u_L) is np.ndarray and u_L.shape == lead_shape):
                 u_L = _leader_command(leader, u_L, lead_shape)
+            if caps is not None:
+                scale = _speed_scale(u_L, caps)
+                if scale < 1.0:
+                    u_L = u_L * scale
+                    capped += 1
             qdot[lead] = u_L
             if informed:
                 controller.set_target(x_d)
@@ -182,3 +197,16 @@ def _leader_command(leader: object, u: object, shape: tuple[int]) -> np.ndarray:
             "leader velocities"
         )
     return arr
+
+
+def _speed_scale(u: np.ndarray, caps: list[float]) -> float:
+    """The factor (≤ 1) that brings every coordinate of ``u`` within its cap.
+
+    A simulated person cannot move a joint faster than its velocity limit: a command
+    beyond it (a far target, a singular pose) is shrunk by one factor, its direction kept.
+    """
+    scale = 1.0
+    for value, cap in zip(u.tolist(), caps, strict=True):
+        if value > cap or -value > cap:
+            scale = min(scale, cap / abs(value))
+    return scale

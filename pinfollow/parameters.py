@@ -173,6 +173,7 @@ class AgentContext:
         gain: γ of the task feedback ``v_L = −γ (x − x_d)`` [1/s].
         damping: Damping of the inverses near singularities.
         dt: The loop's nominal tick [s].
+        duration: The run's length [s] (``inf`` when not known, e.g. on a device).
         base_dir: The folder relative paths of the config resolve against.
         file: The config file (named in errors), or ``None``.
         section: ``"follower"`` or ``"leader"``: the start of every key in errors.
@@ -192,6 +193,7 @@ class AgentContext:
     dt: float
     base_dir: Path
     file: str | None = None
+    duration: float = math.inf
     section: str = "follower"
     follower: Follower | None = None
 

@@ -115,9 +115,16 @@ def test_the_cycle_finder_finds_a_cycle():
     assert find_cycle({"a": {"b"}, "b": set(), "c": {"a", "b"}}) is None
 
 
-@pytest.mark.parametrize("name", ["pinfollow.kernels", "pinfollow.errors", "pinfollow.files"])
-def test_the_lowest_modules_import_nothing_of_the_package(name):
-    assert graph()[name] == set()
+@pytest.mark.parametrize(
+    ("name", "allowed"),
+    [
+        ("pinfollow.kernels", set()),
+        ("pinfollow.errors", set()),
+        ("pinfollow.files", {"pinfollow.errors"}),  # its failures are OutputErrors
+    ],
+)
+def test_the_lowest_modules_import_nothing_of_the_package(name, allowed):
+    assert graph()[name] <= allowed
 
 
 def test_math_modules_know_nothing_of_io_or_config():

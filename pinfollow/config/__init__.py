@@ -20,6 +20,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from ..memory import memory_problem, row_floats
 from ..scenario import Scenario
 from .agents import (
     FOLLOWER_TYPES,
@@ -32,7 +33,7 @@ from .agents import (
     warn_conditions,
 )
 from .model import build_robot
-from .problem import WEIGHT_MAX, WEIGHT_MIN, build_problem
+from .problem import WEIGHT_MAX, WEIGHT_MIN, build_problem, check_reach
 from .reader import Reader
 from .safety import (
     DEFAULT_MAX_FAULTS,
@@ -135,7 +136,9 @@ def build_scenario(
     resolved["simulation"] = sim.resolved()
 
     follower, resolved["follower"] = build_follower(r, problem, sim.damping, dt=sim.dt, base=base)
-    lead = build_leader(r, problem, sim.damping, follower, base=base, dt=sim.dt)
+    lead = build_leader(
+        r, problem, sim.damping, follower, base=base, dt=sim.dt, duration=sim.duration
+    )
     resolved["leader"] = lead.resolved
     sim.set_initial(model, lead.initial)
     gains = problem.posture.gains[problem.partition.active_idx]
@@ -152,6 +155,15 @@ def build_scenario(
     measurement = build_measurement(r, sensor, problem.task.dim, sim.dt)
     if measurement is not None and sensor is not None:
         resolved["simulation"]["measurement"] = copy.deepcopy(dict(sensor))
+    n_diag = len(controller.diagnostic_names)
+    floats = row_floats(model.nq, model.nv, problem.task.dim, n_diag, measurement is not None)
+    too_big = memory_problem(round(sim.duration / sim.dt) + 1, floats)
+    if too_big:
+        raise r.error("simulation.duration", too_big)
+    out_of_reach = check_reach(problem, sim.q0, file)
+    speed_limit = None
+    if observed is not None and lead.leader.keeps_speed_limits:
+        speed_limit = observed.velocity[: problem.partition.n_leader].copy()
 
     return Scenario(
         robot=robot,
@@ -169,4 +181,6 @@ def build_scenario(
         config=resolved,
         source=Path(source) if source else None,
         controller=controller,
+        leader_speed_limit=speed_limit,
+        out_of_reach=out_of_reach,
     )

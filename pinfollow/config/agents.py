@@ -13,6 +13,7 @@ folders of ``module_path`` (default: the config's folder).
 from __future__ import annotations
 
 import copy
+import math
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -21,7 +22,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from ..errors import ConfigError, PinfollowError, suggest
+from ..errors import ConfigError, PinfollowError, PinfollowWarning, suggest
 from ..followers.base import Follower
 from ..followers.registry import FOLLOWERS
 from ..inverse import Damping
@@ -40,10 +41,6 @@ FOLLOWER_TYPES = tuple(FOLLOWERS.names())
 DEFAULT_FOLLOWER, DEFAULT_LEADER = "intent-filter", "paper"
 
 A = TypeVar("A", Follower, Leader)
-
-
-class PinfollowWarning(UserWarning):
-    """A config that runs but breaks an assumption of the paper's analysis."""
 
 
 @dataclass
@@ -218,6 +215,7 @@ def _context(
     section: str,
     sec: Mapping[str, Any],
     follower: Follower | None = None,
+    duration: float = math.inf,
 ) -> tuple[AgentContext, dict[str, Any]]:
     """The build context of an agent section, and its ``weights`` by joint name."""
     over = joint_weights(r, f"{section}.weights", sec.get("weights"), problem.active)
@@ -234,6 +232,7 @@ def _context(
         gain=problem.gain,
         damping=damping,
         dt=dt,
+        duration=duration,
         base_dir=base,
         file=r.file,
         section=section,
@@ -288,6 +287,7 @@ def build_leader(
     *,
     base: Path,
     dt: float,
+    duration: float = np.inf,
 ) -> LeaderSection:
     """``leader:`` → the leader agent (``paper``, ``simulated-human``, ``recorded`` …).
 
@@ -298,13 +298,14 @@ def build_leader(
         follower: The configured follower (an ``aware`` leader plans with its synergy).
         base: Folder that relative paths (``leader.recording``) start from.
         dt: The simulation's time step [s].
+        duration: The simulation's length [s] (a recording is read up to its end).
 
     Raises:
         ConfigError: An unknown type or key, invalid weights, participant or recording.
     """
     sec = r.section("leader", required=False)
     agent = agent_type(r, "leader", sec, LEADERS, DEFAULT_LEADER, base)
-    ctx, over = _context(r, problem, damping, dt, base, "leader", sec, follower)
+    ctx, over = _context(r, problem, damping, dt, base, "leader", sec, follower, duration)
     read_parameters(r, "leader", sec, agent, base)
     leader = build_agent(agent, ctx, r, "leader")
     if not isinstance(leader, Leader):

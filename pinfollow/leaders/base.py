@@ -67,6 +67,10 @@ class Leader(abc.ABC):
     type_name: ClassVar[str | None] = None
     #: Its config parameters, besides ``type`` and ``weights`` (which every leader has).
     parameters: ClassVar[tuple[Parameter, ...]] = ()
+    #: Whether the leader models a person, who cannot move a joint faster than its
+    #: velocity limit: the loop then scales a command beyond the limits down, direction
+    #: kept (:attr:`pinfollow.Scenario.leader_speed_limit`). A replayed recording is not.
+    keeps_speed_limits: ClassVar[bool] = False
 
     def __init__(
         self, model: pin.Model, partition: JointPartition, task: FrameTask, posture: Posture

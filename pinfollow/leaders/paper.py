@@ -50,6 +50,7 @@ class PaperLeader(Leader):
     """
 
     type_name = "paper"
+    keeps_speed_limits = True
     parameters = (ASSUMES,)
 
     def __init__(

@@ -74,7 +74,9 @@ class RecordedLeader(Leader):
             if joint.nq != 1 or joint.nv != 1:
                 raise ctx.error("recording", f"joint {name!r} has more than one coordinate")
         with ctx.located("recording"):
-            times, angles = read_recording(params["recording"], partition.leader_names)
+            # a run needs the samples up to its end only
+            until = ctx.duration + ctx.dt
+            times, angles = read_recording(params["recording"], partition.leader_names, until=until)
             return cls(ctx.model, partition, ctx.task, ctx.posture, times, angles, ctx.dt)
 
     def position(self, t: float) -> np.ndarray:

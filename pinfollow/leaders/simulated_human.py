@@ -112,6 +112,7 @@ class SimulatedHuman(Leader):
     """
 
     type_name = "simulated-human"
+    keeps_speed_limits = True
     parameters = (ASSUMES, PARTICIPANT)
 
     def __init__(

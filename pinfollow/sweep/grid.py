@@ -6,8 +6,7 @@ import itertools
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import yaml
-
+from ..config.safe_yaml import yaml_value
 from ..errors import ConfigError
 
 #: A grid: dotted config key → the values it takes.
@@ -74,10 +73,7 @@ def parse_grid(items: Sequence[str] | Mapping[str, Sequence[Any]]) -> Grid:
         for part in _split_top(text):
             if not part.strip():
                 raise ConfigError(f"--grid {key}: empty value in {text!r}")
-            try:
-                values.append(yaml.safe_load(part))
-            except yaml.YAMLError:
-                values.append(part.strip())
+            values.append(yaml_value(part, key=key, flag="--grid"))
         grid[key] = values
     return grid
 
