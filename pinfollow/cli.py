@@ -17,8 +17,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .errors import OutputError, PinfollowError
+from .executors import add_scheduler_options
 from .files import write_json, write_text
 from .runfolder import INCOMPLETE, RunFolder, check_writable_folder
+from .signals import Terminated, terminate_as_interrupt
 
 if TYPE_CHECKING:
     from .scenario import Scenario
@@ -123,6 +125,7 @@ def _add_sweep(sub: argparse._SubParsersAction) -> None:
         help="overrides of a reference run: adds joint_error, task_error, nullspace_error",
     )
     sweep.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel runs")
+    add_scheduler_options(sweep)
     sweep.add_argument("--out", required=True, help="output folder (results.csv, runs/)")
     sweep.add_argument("--metric", help="metric of the plot (default: distance_error)")
     sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -138,6 +141,7 @@ def _add_experiment(sub: argparse._SubParsersAction) -> None:
     exp.add_argument("--seed", type=int, default=0, help="seed of the participants (default 0)")
     exp.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     exp.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel runs")
+    add_scheduler_options(exp)
     exp.add_argument("--out", required=True, help="output folder")
     exp.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_common(exp)
@@ -385,6 +389,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         args.config,
         grid,
         jobs=args.jobs,
+        scheduler=args.scheduler,
+        cluster_timeout=args.cluster_timeout,
         out=args.out,
         reference=reference,
         fixed=_pairs(args.overrides, "--set"),
@@ -394,12 +400,17 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     plot = plot_sweep(result, Path(args.out) / "sweep.png", metric)
     print(
         f"{len(result.rows)} runs ({result.ran} run now, {result.skipped} already done, "
-        f"{len(result.failed)} failed) in {result.seconds:.1f} s with {args.jobs} job(s)"
+        f"{len(result.failed)} failed) in {result.seconds:.1f} s {_where(args)}"
     )
     print(f"wrote {args.out}/results.csv" + (f", {plot.name}" if plot else ""))
     for row in result.failed:
         print(f"  failed {row['run']}: {row['error']}", file=sys.stderr)
     return 1 if result.failed else 0
+
+
+def _where(args: argparse.Namespace) -> str:
+    """Where the runs of a batch command went: ``with 2 job(s)`` or ``on tcp://...``."""
+    return f"on {args.scheduler}" if args.scheduler else f"with {args.jobs} job(s)"
 
 
 def cmd_experiment(args: argparse.Namespace) -> int:
@@ -414,13 +425,15 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         participants=args.participants,
         seed=args.seed,
         jobs=args.jobs,
+        scheduler=args.scheduler,
+        cluster_timeout=args.cluster_timeout,
         out=args.out,
         overrides=_pairs(args.overrides, "--set"),
         progress=not args.no_progress,
     )
     print(
         f"{len(res.rows)} runs ({len(res.participants)} participants, seed {args.seed}) "
-        f"in {res.seconds:.1f} s with {args.jobs} job(s)"
+        f"in {res.seconds:.1f} s {_where(args)}"
     )
     print("median % of HC:")
     med = res.median_percent()
@@ -453,12 +466,16 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     warnings.showwarning = show_warning
     try:
-        return COMMANDS[args.command](args)
+        with terminate_as_interrupt():
+            return COMMANDS[args.command](args)
     except PinfollowError as exc:
         if debug:
             traceback.print_exc()
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USER_ERROR
+    except Terminated:
+        print("terminated (SIGTERM)", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

@@ -37,6 +37,7 @@ import numpy as np
 
 from .config import apply_overrides, follower_class
 from .errors import ConfigError, PinfollowError
+from .executors import DEFAULT_CLUSTER_TIMEOUT
 from .files import atomic_open
 from .followers.registry import FOLLOWERS
 from .human import Participant, draw_participants
@@ -169,6 +170,8 @@ def run_experiment(
     spread: float = 0.3,
     executor: cf.Executor | None = None,
     jobs: int = 1,
+    scheduler: str | None = None,
+    cluster_timeout: float = DEFAULT_CLUSTER_TIMEOUT,
     out: str | os.PathLike[str] | None = None,
     base_dir: str | os.PathLike[str] | None = None,
     overrides: Mapping[str, Any] | None = None,
@@ -187,6 +190,9 @@ def run_experiment(
         spread: σ of the log of each participant's factors (see ``draw_participants``).
         executor: Where runs go (any ``concurrent.futures.Executor``).
         jobs: Workers of the default process pool.
+        scheduler: Address of a Dask scheduler: the runs go to its workers (see
+            :func:`pinfollow.sweep.run_sweep`).
+        cluster_timeout: Seconds to wait for the scheduler and its workers [s].
         out: Folder of ``metrics.csv``, ``percent_of_hc.csv``, ``fig5.png`` and the runs.
         base_dir: For a config mapping, where its paths resolve.
         overrides: Overrides applied to every run (``--set``).
@@ -223,6 +229,8 @@ def run_experiment(
         points,
         executor=executor,
         jobs=jobs,
+        scheduler=scheduler,
+        cluster_timeout=cluster_timeout,
         out=out,
         base_dir=base,
         progress=progress,
@@ -284,7 +292,9 @@ def plot_fig5(result: ExperimentResult, path: str | os.PathLike[str]) -> Path:
     fig.suptitle(f"simulated participants (n = {n}): metrics in % of their HC run", fontsize=10)
     fig.tight_layout()
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    try:
+        with atomic_open(path, "wb") as fh:
+            fig.savefig(fh, dpi=120, format="png")
+    finally:
+        plt.close(fig)
     return path

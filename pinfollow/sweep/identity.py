@@ -1,37 +1,108 @@
-"""The name of a run: a hash of its config, its overrides and the code that computes it."""
+"""The name of a run: a hash of everything its result depends on.
+
+A run's result depends on its config and overrides, on the bytes of every file it reads
+(the URDF, attached devices, recordings, a user's modules: their digests, by role, from
+:mod:`pinfollow.runinputs`) and on the code that computes it: pinfollow's own source
+(:func:`code_fingerprint`), the Python version and the versions of Pinocchio, NumPy and
+numba (or that the compiled kernels are off): :func:`environment`. A resumed sweep,
+experiment or fit reuses a finished run only when all of these are the same. The name is
+computed where the runs are submitted (the client of a cluster), from the client's files,
+so it is the same whichever machine then runs it.
+"""
 
 from __future__ import annotations
 
 import functools
 import hashlib
 import json
-from collections.abc import Mapping, Sequence
+import sys
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from ..errors import PinfollowError
+
+
+class EnvironmentMismatchError(PinfollowError):
+    """A worker computes with other code or other package versions than the client."""
+
 
 def run_id(
-    config: Mapping[str, Any], overrides: Mapping[str, Any], sources: Sequence[str] = ()
+    config: Mapping[str, Any],
+    overrides: Mapping[str, Any],
+    inputs: Mapping[str, str] | None = None,
+    env: Mapping[str, str] | None = None,
 ) -> str:
     """A stable name of one run (16 hex digits).
 
-    It hashes the config, its overrides and the code (:func:`code_fingerprint`), so a
-    resumed sweep reuses only the runs the same pinfollow computed; with ``sources`` (the
-    files of a user's follower or leader the run imports) their bytes too.
+    Args:
+        config: The config mapping (before overrides).
+        overrides: The run's overrides (and anything else that makes it another run).
+        inputs: Role → digest of every file the run reads
+            (:meth:`pinfollow.runinputs.RunInputs.digests`).
+        env: The environment that computes it (default: this process's,
+            :func:`environment`).
     """
-    content: dict[str, Any] = {"config": config, "overrides": overrides, "code": code_fingerprint()}
-    if sources:
-        content["sources"] = {str(p): _file_digest(str(p)) for p in sorted(sources)}
+    content: dict[str, Any] = {
+        "config": config,
+        "overrides": overrides,
+        "environment": dict(env if env is not None else environment()),
+    }
+    if inputs:
+        content["inputs"] = dict(sorted(inputs.items()))
     blob = json.dumps(content, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-def _file_digest(path: str) -> str:
-    """A hash of a file's bytes (``"missing"`` when it cannot be read)."""
-    try:
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
-    except OSError:
-        return "missing"
+def environment() -> dict[str, str]:
+    """What computes a run here: pinfollow's code, Python, Pinocchio, NumPy and numba.
+
+    ``numba`` is ``"not used"`` when the compiled kernels are off (``PINFOLLOW_NO_JIT=1``
+    or numba missing): the plain path agrees with them to 1e-12, not to the last bit.
+    """
+    import numpy as np
+    import pinocchio as pin
+
+    from .. import kernels
+
+    numba = "not used"
+    if kernels.AVAILABLE:
+        import numba as nb
+
+        numba = str(nb.__version__)
+    return {
+        "pinfollow": code_fingerprint(),
+        "python": f"{sys.version_info.major}.{sys.version_info.minor}",
+        "pin": str(pin.__version__),
+        "numpy": str(np.__version__),
+        "numba": numba,
+    }
+
+
+def check_environment(expected: Mapping[str, str], where: str = "this worker") -> None:
+    """Raise unless this process computes as ``expected`` says (the client's environment).
+
+    Raises:
+        EnvironmentMismatchError: Naming what differs (a worker's result would be stored
+            under a name that says otherwise).
+    """
+    differences = environment_differences(expected, environment())
+    if differences:
+        raise EnvironmentMismatchError(
+            f"{where} computes with {differences}; install the same versions on the "
+            "workers as where the runs are submitted"
+        )
+
+
+def environment_differences(expected: Mapping[str, str], actual: Mapping[str, str]) -> str:
+    """``"numpy 2.0.1 (client: 2.1.0), ..."`` for what differs, ``""`` when nothing does."""
+    keys = sorted(set(expected) | set(actual))
+    shown = {"pinfollow": "pinfollow code"}
+    return ", ".join(
+        f"{shown.get(k, k)} {actual.get(k, 'missing')} (client: {expected.get(k, 'missing')})"
+        for k in keys
+        if expected.get(k) != actual.get(k)
+    )
 
 
 @functools.lru_cache(maxsize=1)
