@@ -22,6 +22,7 @@ Tasks return their results by value; the client writes every file.
 
 from __future__ import annotations
 
+import asyncio
 import concurrent.futures as cf
 import contextlib
 import functools
@@ -43,33 +44,58 @@ WARM_UP_PLUGIN = "pinfollow-warm-up"
 
 
 def check_reachable(address: str, timeout: float) -> None:
-    """Open (and close) a TCP connection to the scheduler's address.
+    """Check that a Dask scheduler answers at ``address`` within ``timeout`` seconds.
+
+    A plain TCP connection first (a refused connection is told at once), then the
+    scheduler's ``identity`` over Dask's protocol, bounded by ``timeout``: something that
+    accepts connections but never answers (another server, a stopped process) is an error,
+    not a hang.
 
     Raises:
-        ClusterError: A malformed address, or nothing accepts a connection there within
-            ``timeout`` seconds.
+        ClusterError: A malformed address, nothing listening, no answer within the
+            timeout, or an answer that is not a scheduler's.
     """
     from distributed.comm.addressing import parse_address, parse_host_port
 
     try:
         scheme, location = parse_address(address)
-        if scheme not in _TCP_SCHEMES:
-            return
-        host, port = parse_host_port(location)
+        host, port = parse_host_port(location) if scheme in _TCP_SCHEMES else ("", 0)
     except ValueError as exc:
         raise ClusterError(
             f"--scheduler {address!r}: not a scheduler address ({exc}); expected e.g. "
             "tcp://127.0.0.1:8786"
         ) from None
+    if scheme in _TCP_SCHEMES:
+        try:
+            with socket.create_connection((host, int(port)), timeout=timeout):
+                pass
+        except (OSError, OverflowError, ValueError) as exc:
+            reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+            raise ClusterError(
+                f"--scheduler {address}: no scheduler reachable there within {timeout:g} s "
+                f"({reason}); start one with 'dask scheduler' (docs/cluster.md)"
+            ) from None
     try:
-        with socket.create_connection((host, int(port)), timeout=timeout):
-            pass
-    except (OSError, OverflowError, ValueError) as exc:
-        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        identity = asyncio.run(asyncio.wait_for(_identity(address), timeout))
+    except (asyncio.TimeoutError, TimeoutError):
         raise ClusterError(
-            f"--scheduler {address}: no scheduler reachable there within {timeout:g} s "
-            f"({reason}); start one with 'dask scheduler' (docs/cluster.md)"
+            f"--scheduler {address}: cannot connect (no answer as a Dask scheduler within "
+            f"{timeout:g} s)"
         ) from None
+    except Exception as exc:
+        raise ClusterError(f"--scheduler {address}: cannot connect ({exc})") from None
+    if not isinstance(identity, dict) or identity.get("type") != "Scheduler":
+        raise ClusterError(f"--scheduler {address}: cannot connect (not a Dask scheduler)")
+
+
+async def _identity(address: str) -> Any:
+    """The ``identity`` a Dask server at ``address`` answers."""
+    from distributed.core import rpc
+    from distributed.security import Security
+
+    args = Security().get_connection_args("client")
+    async with rpc(address, connection_args=args) as server:
+        return await server.identity()
 
 
 class WarmUp(WorkerPlugin):

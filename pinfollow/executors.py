@@ -24,7 +24,6 @@ import argparse
 import concurrent.futures as cf
 import contextlib
 import ctypes
-import importlib.util
 import multiprocessing
 import os
 import signal
@@ -181,12 +180,15 @@ def make_executor(
         ClusterError: See :func:`pinfollow.cluster.connect`.
     """
     if scheduler is not None:
-        if importlib.util.find_spec("distributed") is None:
+        try:
+            from .cluster import connect
+        except ImportError as exc:
+            if (exc.name or "").split(".")[0] not in ("distributed", "dask"):
+                raise
             raise ClusterError(
                 "--scheduler needs Dask's distributed scheduler, which is not installed: "
                 "pip install 'pinfollow[cluster]' (here and on every worker)"
-            )
-        from .cluster import connect
+            ) from None
 
         with connect(scheduler, timeout=timeout, warm_up=warm_up) as executor:
             yield executor

@@ -344,7 +344,7 @@ def run_points(
                     bar.update(skipped=True)
                 continue
             spec = RunSpec(run, ref_traj, keep_trajectories, env if travels else None)
-            todo.append(_Job(i, spec, run_dir, point))
+            todo.append(_Job(i, spec, run_dir, dict(point)))
         if todo and executor is not None:
             _submit_all(executor, todo, finish)
         elif todo:
