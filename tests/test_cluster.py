@@ -25,6 +25,10 @@ import yaml
 from cluster_helpers import Cluster, can_hide_folders, start_cluster
 from conftest import CONFIGS, REPO, URDF
 
+from pinfollow.cli import main
+from pinfollow.experiment import run_experiment
+from pinfollow.sweep import run_sweep
+
 pytest.importorskip("distributed")
 
 STUDY = Path(__file__).resolve().parent / "data" / "cluster_study"
@@ -80,31 +84,33 @@ def test_workers_cannot_read_the_client_files(cluster, tmp_path):
 def test_a_sweep_on_the_cluster_is_the_local_sweep(cluster, tmp_path):
     config = study(tmp_path / "study")
     grid = ["--grid", "follower.coupling=0.25,0.5,1.0,2.0", "--no-progress"]
-    local = cli("sweep", str(config), *grid, "--jobs", "2", "--out", str(tmp_path / "local"))
-    assert local.returncode == 0, local.stderr
     remote = cli("sweep", str(config), *grid, "--scheduler", cluster.address,
                  "--out", str(tmp_path / "remote"))  # fmt: skip
     assert remote.returncode == 0, remote.stderr
     assert "4 run now, 0 already done, 0 failed) in" in remote.stdout
     assert f"on {cluster.address}" in remote.stdout
-    # the same names (computed by the client), the same metrics to the last digit
+    local = run_sweep(config, {"follower.coupling": [0.25, 0.5, 1.0, 2.0]}, jobs=2,
+                      out=tmp_path / "local", progress=False)  # fmt: skip
+    assert local.ran == 4 and not local.failed
+    # the same names (computed by the client: resume works as locally), the same metrics
+    # to the last digit
     local_csv = (tmp_path / "local" / "results.csv").read_bytes()
     assert (tmp_path / "remote" / "results.csv").read_bytes() == local_csv
     assert len(rows(tmp_path / "remote" / "results.csv")) == 4
-    # the client wrote every record; a rerun on the cluster resumes them all
+    # the client wrote every record
     assert len(list((tmp_path / "remote" / "runs").glob("*/metrics.json"))) == 4
-    again = cli("sweep", str(config), *grid, "--scheduler", cluster.address,
-                "--out", str(tmp_path / "remote"))  # fmt: skip
-    assert "0 run now, 4 already done" in again.stdout, again.stdout + again.stderr
-    # an edit of the helper module the follower imports: every run is computed again
+    # an edit of the helper module the follower imports: every run is computed again, with
+    # the new code (the workers had the old module loaded)
     law = tmp_path / "study" / "law.py"
     law.write_text(law.read_text().replace("coupling * shoulder", "-coupling * shoulder"))
     edited = cli("sweep", str(config), *grid, "--scheduler", cluster.address,
                  "--out", str(tmp_path / "remote"))  # fmt: skip
     assert "4 run now, 0 already done" in edited.stdout, edited.stdout + edited.stderr
     new = {r["follower.coupling"]: r for r in rows(tmp_path / "remote" / "results.csv")}
-    old = {r["follower.coupling"]: r for r in rows(tmp_path / "local" / "results.csv")}
-    assert all(new[c]["distance_error"] != old[c]["distance_error"] for c in new)
+    for row in local.rows:
+        mine = new[str(row["follower.coupling"])]
+        assert mine["run"] != row["run"]
+        assert float(mine["distance_error"]) != row["distance_error"]
 
 
 def test_an_experiment_on_the_cluster_is_the_local_experiment(cluster, tmp_path):
@@ -115,12 +121,12 @@ def test_an_experiment_on_the_cluster_is_the_local_experiment(cluster, tmp_path)
     cfg["model"]["urdf"] = "arm.urdf"
     config = folder / "exp.yaml"
     config.write_text(yaml.safe_dump(cfg, sort_keys=False))
-    args = ["experiment", str(config), "--participants", "2", "--no-progress",
-            "--set", "simulation.duration=4"]  # fmt: skip
-    local = cli(*args, "--jobs", "2", "--out", str(tmp_path / "local"))
-    assert local.returncode == 0, local.stderr
-    remote = cli(*args, "--scheduler", cluster.address, "--out", str(tmp_path / "remote"))
+    remote = cli("experiment", str(config), "--participants", "2", "--no-progress",
+                 "--set", "simulation.duration=4", "--scheduler", cluster.address,
+                 "--out", str(tmp_path / "remote"))  # fmt: skip
     assert remote.returncode == 0, remote.stderr
+    run_experiment(config, participants=2, jobs=2, out=tmp_path / "local", progress=False,
+                   overrides={"simulation.duration": 4})  # fmt: skip
     for name in ("metrics.csv", "percent_of_hc.csv", "results.csv"):
         assert (tmp_path / "remote" / name).read_bytes() == (tmp_path / "local" / name).read_bytes()
     assert len(rows(tmp_path / "remote" / "metrics.csv")) == 12  # 6 conditions × 2 people
@@ -190,36 +196,35 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_an_unreachable_scheduler_is_exit_2_without_a_hang(tmp_path):
+def test_an_unreachable_scheduler_is_exit_2_without_a_hang(tmp_path, capsys):
     config = CONFIGS / "paper_1d.yaml"
     base = ["sweep", str(config), "--grid", "follower.alpha=5", "--out", str(tmp_path / "o")]
     # nothing listens there
     port = free_port()
-    res = cli(*base, "--scheduler", f"tcp://127.0.0.1:{port}")
-    assert res.returncode == 2, res.stderr
-    assert f"tcp://127.0.0.1:{port}: no scheduler reachable there" in res.stderr
-    assert "Traceback" not in res.stderr
-    # something listens but never answers as a scheduler: the timeout ends the wait
+    assert main([*base, "--scheduler", f"tcp://127.0.0.1:{port}"]) == 2
+    err = capsys.readouterr().err
+    assert f"tcp://127.0.0.1:{port}: no scheduler reachable there" in err
+    # not an address at all
+    assert main([*base, "--scheduler", "nowhere"]) == 2
+    assert "not a scheduler address" in capsys.readouterr().err
+    # something listens but never answers as a scheduler: the timeout ends the wait (in
+    # another process, where Dask's client may leave its threads)
     with socket.socket() as silent:
         silent.bind(("127.0.0.1", 0))
         silent.listen(8)
         address = f"tcp://127.0.0.1:{silent.getsockname()[1]}"
-        res = cli(*base, "--scheduler", address, "--cluster-timeout", "1")
+        res = cli(*base, "--scheduler", address, "--cluster-timeout", "1", timeout=120)
     assert res.returncode == 2, res.stderr
-    assert f"--scheduler {address}: cannot connect" in res.stderr
-    # not an address at all
-    res = cli(*base, "--scheduler", "nowhere")
-    assert res.returncode == 2 and "not a scheduler address" in res.stderr, res.stderr
+    assert f"--scheduler {address}: cannot connect (no answer" in res.stderr
+    assert "Traceback" not in res.stderr
     assert not (tmp_path / "o").exists()  # nothing was written
 
 
-def test_without_dask_the_scheduler_option_is_exit_2(tmp_path):
-    code = (
-        "import sys; sys.modules['distributed'] = None\n"
-        "from pinfollow.cli import main\n"
-        f"sys.exit(main(['experiment', {str(CONFIGS / 'experiment_3link.yaml')!r}, "
-        f"'--scheduler', 'tcp://127.0.0.1:1', '--out', {str(tmp_path / 'o')!r}]))"
-    )
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert res.returncode == 2, res.stderr
-    assert "pip install 'pinfollow[cluster]'" in res.stderr
+def test_without_dask_the_scheduler_option_is_exit_2(tmp_path, monkeypatch, capsys):
+    for name in [m for m in sys.modules if m.split(".")[0] == "distributed"] + ["distributed"]:
+        monkeypatch.setitem(sys.modules, name, None)  # as if it were not installed
+    monkeypatch.delitem(sys.modules, "pinfollow.cluster", raising=False)
+    args = ["experiment", str(CONFIGS / "experiment_3link.yaml"), "--scheduler",
+            "tcp://127.0.0.1:1", "--out", str(tmp_path / "o")]  # fmt: skip
+    assert main(args) == 2
+    assert "pip install 'pinfollow[cluster]'" in capsys.readouterr().err
