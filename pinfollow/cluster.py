@@ -6,7 +6,7 @@ worker (docs/cluster.md). :func:`connect` is what ``--scheduler ADDRESS`` opens 
 
 1. the scheduler must answer within the timeout (a plain TCP connection first, so an
    unreachable address is a clear error, not a hang), and have a worker within it;
-2. every worker must compute as this process does (:func:`pinfollow.sweep.identity.environment`:
+2. every worker must compute as this process does (:func:`pinfollow.environment.environment`:
    pinfollow's code, Python, Pinocchio, NumPy, numba): a run's name says what computed it;
 3. the warm-up runs once on each worker (:class:`WarmUp`, a Dask worker plugin: a worker
    that joins later runs it too), so the kernels are compiled once per worker before its
@@ -15,7 +15,7 @@ worker (docs/cluster.md). :func:`connect` is what ``--scheduler ADDRESS`` opens 
    run). A worker that dies mid-run is replaced by the scheduler (the task runs again on
    another worker, up to ``distributed.scheduler.allowed-failures`` times, then fails with
    ``KilledWorker``); when no worker is left for the timeout, the pending tasks fail with a
-   :class:`~pinfollow.executors.ClusterError` instead of waiting for ever.
+   :class:`~pinfollow.errors.ClusterError` instead of waiting for ever.
 
 Tasks return their results by value; the client writes every file.
 """
@@ -34,8 +34,8 @@ from typing import Any
 
 from distributed.diagnostics.plugin import WorkerPlugin
 
-from .executors import ClusterError
-from .sweep.identity import environment, environment_differences
+from .environment import environment, environment_differences
+from .errors import ClusterError
 
 #: Address schemes that run over TCP (reachability is checked with a plain connection).
 _TCP_SCHEMES = ("tcp", "tls", "ws", "wss")

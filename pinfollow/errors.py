@@ -134,3 +134,7 @@ class PartitionError(PinfollowError, ValueError):
 
 class MeasurementError(PinfollowError, ValueError):
     """A measurement given to a real-time follower cannot be used."""
+
+
+class ClusterError(PinfollowError):
+    """A cluster cannot be used: Dask missing, no scheduler, no worker, other versions."""

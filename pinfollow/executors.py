@@ -32,7 +32,7 @@ import threading
 from collections.abc import Callable, Iterator
 from typing import Any
 
-from .errors import ConfigError, PinfollowError
+from .errors import ClusterError, ConfigError
 
 #: Seconds to wait for a scheduler to answer, for its first worker, and after the last
 #: worker left (``--cluster-timeout``).
@@ -40,10 +40,6 @@ DEFAULT_CLUSTER_TIMEOUT = 30.0
 #: How often a pool worker looks at its parent and at the stop flag [s].
 WATCH_INTERVAL = 0.2
 _PR_SET_PDEATHSIG = 1
-
-
-class ClusterError(PinfollowError):
-    """The cluster cannot be used (Dask missing, no scheduler, no worker, other versions)."""
 
 
 class InProcessExecutor(cf.Executor):

@@ -167,3 +167,14 @@ def test_a_run_that_travels_carries_its_files_and_rebuilds_them_elsewhere(tmp_pa
     traj = pf.simulate(pf.build_scenario(there, base_dir=base))
     ref = pf.simulate(pf.load_config(CONFIGS / "recorded_3link.yaml"))
     assert traj.metrics() == ref.metrics()
+
+
+def test_a_worker_with_other_versions_refuses_the_run():
+    """A task says what its name was computed for; a worker that differs refuses it."""
+    cfg = yaml.safe_load((CONFIGS / "paper_1d.yaml").read_text())
+    run = pack(cfg, CONFIGS, carry=True)
+    env = identity.environment()
+    assert execute.run_one(execute.RunSpec(run, environment=env)).metrics  # the same: runs
+    other = {**env, "numpy": "1.0.0"}
+    with pytest.raises(identity.EnvironmentMismatchError, match=r"numpy \S+ \(client: 1\.0\.0\)"):
+        execute.run_one(execute.RunSpec(run, environment=other))

@@ -177,10 +177,9 @@ def test_cli_sweep(tmp_path, capsys):
 
 def test_run_id_changes_with_the_code(monkeypatch):
     """A resumed sweep must not reuse runs that another version of the code computed."""
-    from pinfollow import sweep
-    from pinfollow.sweep import identity
+    from pinfollow import environment, sweep
 
     cfg, point = {"a": 1}, {"b": 2}
     before = sweep.run_id(cfg, point)
-    monkeypatch.setattr(identity, "code_fingerprint", lambda: "another version")
+    monkeypatch.setattr(environment, "code_fingerprint", lambda: "another version")
     assert sweep.run_id(cfg, point) != before

@@ -3,8 +3,8 @@
 A run's result depends on its config and overrides, on the bytes of every file it reads
 (the URDF, attached devices, recordings, a user's modules: their digests, by role, from
 :mod:`pinfollow.runinputs`) and on the code that computes it: pinfollow's own source
-(:func:`code_fingerprint`), the Python version and the versions of Pinocchio, NumPy and
-numba (or that the compiled kernels are off): :func:`environment`. A resumed sweep,
+(:func:`pinfollow.environment.code_fingerprint`), the Python version and the versions of Pinocchio, NumPy and
+numba (or that the compiled kernels are off): :func:`pinfollow.environment.environment`. A resumed sweep,
 experiment or fit reuses a finished run only when all of these are the same. The name is
 computed where the runs are submitted (the client of a cluster), from the client's files,
 so it is the same whichever machine then runs it.
@@ -12,19 +12,27 @@ so it is the same whichever machine then runs it.
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import json
-import sys
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
-from ..errors import PinfollowError
+from ..environment import (
+    EnvironmentMismatchError,
+    check_environment,
+    code_fingerprint,
+    environment,
+    environment_differences,
+)
 
-
-class EnvironmentMismatchError(PinfollowError):
-    """A worker computes with other code or other package versions than the client."""
+__all__ = [
+    "EnvironmentMismatchError",
+    "check_environment",
+    "code_fingerprint",
+    "environment",
+    "environment_differences",
+    "run_id",
+]
 
 
 def run_id(
@@ -52,65 +60,3 @@ def run_id(
         content["inputs"] = dict(sorted(inputs.items()))
     blob = json.dumps(content, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
-
-
-def environment() -> dict[str, str]:
-    """What computes a run here: pinfollow's code, Python, Pinocchio, NumPy and numba.
-
-    ``numba`` is ``"not used"`` when the compiled kernels are off (``PINFOLLOW_NO_JIT=1``
-    or numba missing): the plain path agrees with them to 1e-12, not to the last bit.
-    """
-    import numpy as np
-    import pinocchio as pin
-
-    from .. import kernels
-
-    numba = "not used"
-    if kernels.AVAILABLE:
-        import numba as nb
-
-        numba = str(nb.__version__)
-    return {
-        "pinfollow": code_fingerprint(),
-        "python": f"{sys.version_info.major}.{sys.version_info.minor}",
-        "pin": str(pin.__version__),
-        "numpy": str(np.__version__),
-        "numba": numba,
-    }
-
-
-def check_environment(expected: Mapping[str, str], where: str = "this worker") -> None:
-    """Raise unless this process computes as ``expected`` says (the client's environment).
-
-    Raises:
-        EnvironmentMismatchError: Naming what differs (a worker's result would be stored
-            under a name that says otherwise).
-    """
-    differences = environment_differences(expected, environment())
-    if differences:
-        raise EnvironmentMismatchError(
-            f"{where} computes with {differences}; install the same versions on the "
-            "workers as where the runs are submitted"
-        )
-
-
-def environment_differences(expected: Mapping[str, str], actual: Mapping[str, str]) -> str:
-    """``"numpy 2.0.1 (client: 2.1.0), ..."`` for what differs, ``""`` when nothing does."""
-    keys = sorted(set(expected) | set(actual))
-    shown = {"pinfollow": "pinfollow code"}
-    return ", ".join(
-        f"{shown.get(k, k)} {actual.get(k, 'missing')} (client: {expected.get(k, 'missing')})"
-        for k in keys
-        if expected.get(k) != actual.get(k)
-    )
-
-
-@functools.lru_cache(maxsize=1)
-def code_fingerprint() -> str:
-    """A hash of pinfollow's own source files: it changes whenever the code does."""
-    root = Path(__file__).resolve().parent.parent  # the pinfollow package
-    digest = hashlib.sha256()
-    for path in sorted(root.rglob("*.py")):
-        digest.update(str(path.relative_to(root)).encode())
-        digest.update(path.read_bytes())
-    return digest.hexdigest()[:16]
