@@ -176,6 +176,7 @@ def run_experiment(
     base_dir: str | os.PathLike[str] | None = None,
     overrides: Mapping[str, Any] | None = None,
     progress: bool | Any = True,
+    carry_inputs: bool | None = None,
 ) -> ExperimentResult:
     """Run the protocol for every condition and participant (fig. 5).
 
@@ -197,6 +198,8 @@ def run_experiment(
         base_dir: For a config mapping, where its paths resolve.
         overrides: Overrides applied to every run (``--set``).
         progress: Progress bar on stderr (or a stream, or ``False``).
+        carry_inputs: Tasks carry the bytes of the files they read (default: with
+            ``scheduler`` only; ``True`` for an ``executor`` whose workers run elsewhere).
     """
     start = time.perf_counter()
     cfg, base = read_config_source(config, base_dir)
@@ -235,6 +238,7 @@ def run_experiment(
         base_dir=base,
         progress=progress,
         columns=["follower.type", "leader.assumes"],
+        carry_inputs=carry_inputs,
     )
     if result.failed:
         first = result.failed[0]

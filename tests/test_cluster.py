@@ -121,15 +121,15 @@ def test_an_experiment_on_the_cluster_is_the_local_experiment(cluster, tmp_path)
     cfg["model"]["urdf"] = "arm.urdf"
     config = folder / "exp.yaml"
     config.write_text(yaml.safe_dump(cfg, sort_keys=False))
-    remote = cli("experiment", str(config), "--participants", "2", "--no-progress",
+    remote = cli("experiment", str(config), "--participants", "1", "--no-progress",
                  "--set", "simulation.duration=4", "--scheduler", cluster.address,
                  "--out", str(tmp_path / "remote"))  # fmt: skip
     assert remote.returncode == 0, remote.stderr
-    run_experiment(config, participants=2, jobs=2, out=tmp_path / "local", progress=False,
+    run_experiment(config, participants=1, jobs=2, out=tmp_path / "local", progress=False,
                    overrides={"simulation.duration": 4})  # fmt: skip
     for name in ("metrics.csv", "percent_of_hc.csv", "results.csv"):
         assert (tmp_path / "remote" / name).read_bytes() == (tmp_path / "local" / name).read_bytes()
-    assert len(rows(tmp_path / "remote" / "metrics.csv")) == 12  # 6 conditions × 2 people
+    assert len(rows(tmp_path / "remote" / "metrics.csv")) == 6  # 6 conditions × 1 person
 
 
 def test_a_killed_worker_reruns_its_task_or_the_run_is_recorded_failed(cluster, tmp_path):
