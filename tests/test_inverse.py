@@ -138,12 +138,28 @@ def test_zero_weight_equals_small_weight_limit(problem, data):
     s_min = np.linalg.svd(J[:, zeros], compute_uv=False).min()
     scale = (1.0 + np.linalg.norm(J, 2) ** 2) * (1.0 + np.linalg.norm(v - J @ hat))
     bound = 2e-7 * scale / (w[w > 0].min() * s_min**2)
+    exact = WeightedInverse(w, NO_DAMPING).solve(J, v, hat)
+    # plus the rounding of the small-weight solve, a backward-stable solve of a system of
+    # condition cond(J W_small^-1 J^T): about 10 u cond |q̇| (found by hypothesis: a square
+    # J gives the same q̇ for any W, and only rounding separates the two)
+    A_small = (J / w_small) @ J.T
+    bound += 1e-15 * np.linalg.cond(A_small) * (1.0 + np.abs(exact).max())
     np.testing.assert_allclose(
-        WeightedInverse(w, NO_DAMPING).solve(J, v, hat),
-        WeightedInverse(w_small, NO_DAMPING).solve(J, v, hat),
-        rtol=0,
-        atol=bound,
+        exact, WeightedInverse(w_small, NO_DAMPING).solve(J, v, hat), rtol=0, atol=bound
     )
+
+
+def test_zero_weight_limit_on_a_square_chain_is_rounding_only():
+    # the example hypothesis found: columns 0-2 are square and invertible, so every W gives
+    # the same q̇; the 1e-7 weight only adds rounding of order cond(J W^-1 J^T) u
+    J = np.array([[0.5, 0, 1, 0, 0], [0, 0, -1, 0, 0], [0, 1, 0, 0, 0]], dtype=float)
+    w = np.array([10.0, 10.0, 0.0, 10.0, 10.0])
+    v, hat = np.ones(3), np.zeros(5)
+    exact = WeightedInverse(w, NO_DAMPING).solve(J, v, hat)
+    np.testing.assert_allclose(exact, [4.0, 1.0, -1.0, 0.0, 0.0], atol=1e-12)
+    small = WeightedInverse(np.where(w == 0, 1e-7, w), NO_DAMPING).solve(J, v, hat)
+    cond = np.linalg.cond((J / np.where(w == 0, 1e-7, w)) @ J.T)
+    assert 0 < np.abs(small - exact).max() <= 1e-15 * cond * (1.0 + np.abs(exact).max())
 
 
 def test_all_zero_weights_are_the_minimum_norm_solution():
