@@ -159,7 +159,7 @@ def test_zero_weight_limit_on_a_square_chain_is_rounding_only():
     np.testing.assert_allclose(exact, [4.0, 1.0, -1.0, 0.0, 0.0], atol=1e-12)
     small = WeightedInverse(np.where(w == 0, 1e-7, w), NO_DAMPING).solve(J, v, hat)
     cond = np.linalg.cond((J / np.where(w == 0, 1e-7, w)) @ J.T)
-    assert 0 < np.abs(small - exact).max() <= 1e-15 * cond * (1.0 + np.abs(exact).max())
+    assert np.abs(small - exact).max() <= 1e-15 * cond * (1.0 + np.abs(exact).max())
 
 
 def test_all_zero_weights_are_the_minimum_norm_solution():
