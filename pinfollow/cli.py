@@ -69,6 +69,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(view)
     _add_sweep(sub)
     _add_experiment(sub)
+    from .fit.cli import add_parser as add_fit
+
+    add_fit(sub)
     return parser
 
 
@@ -354,6 +357,13 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_fit(args: argparse.Namespace) -> int:
+    """``pinfollow fit``: see :mod:`pinfollow.fit.cli`."""
+    from .fit.cli import cmd_fit as run
+
+    return run(args)
+
+
 COMMANDS = {
     "run": cmd_run,
     "check": cmd_check,
@@ -361,6 +371,7 @@ COMMANDS = {
     "view": cmd_view,
     "sweep": cmd_sweep,
     "experiment": cmd_experiment,
+    "fit": cmd_fit,
 }
 
 

@@ -61,6 +61,8 @@ SCHEMA: dict[str, dict[str, Any] | None] = {
         "singular_threshold": float,
         "stall_window": float,
     },
+    # read by `pinfollow fit` only (pinfollow/fit/personalise.py, space.py)
+    "fit": {"bounds": dict, "objective": str, "margin": float, "held_out": int, "seed": int},
 }
 
 
