@@ -164,7 +164,7 @@ def solve_rows(data: PolicyData, v: np.ndarray, w: np.ndarray, gains: np.ndarray
         a, b, c = A[:, 0, 0], A[:, 0, 1], A[:, 1, 1]
         sigma = 0.5 * (a + c) - np.sqrt(np.maximum(0.25 * (a - c) ** 2 + b * b, 0.0))
     else:
-        sigma = np.linalg.eigvalsh(A)[:, 0]
+        sigma = _smallest_eigenvalues(A, data.damping.threshold)
     if data.damping.threshold > 0:
         ratio = np.maximum(sigma, 0.0) / data.damping.threshold
         lam2 = np.where(
@@ -189,6 +189,23 @@ def solve_rows(data: PolicyData, v: np.ndarray, w: np.ndarray, gains: np.ndarray
     Jp = data.J[:K]
     delta = np.einsum("kij,ki->kj", Jp, y) * inv_w
     return hat + delta
+
+
+def _smallest_eigenvalues(A: np.ndarray, threshold: float) -> np.ndarray:
+    """Smallest eigenvalue of each SPD matrix of ``A`` where it may be below ``threshold``.
+
+    ``λ_min ≥ det A / (tr A)^(m−1)`` for a positive semi-definite A: rows where that bound
+    clears the threshold are not damped and keep the bound (it is not their eigenvalue);
+    the eigenvalues of the others are computed.
+    """
+    m = A.shape[1]
+    trace = np.trace(A, axis1=1, axis2=2)
+    bound = np.linalg.det(A) / np.maximum(trace, 1e-300) ** (m - 1)
+    low = np.flatnonzero(~(bound >= threshold))
+    sigma = np.array(bound, dtype=float)
+    if low.size:
+        sigma[low] = np.linalg.eigvalsh(A[low])[:, 0]
+    return sigma
 
 
 def predict(

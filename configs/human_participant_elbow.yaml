@@ -1,0 +1,110 @@
+# The 3-D human with a prosthetic elbow (configs/human_prosthetic_elbow.yaml) led by a
+# simulated participant instead of the paper's ideal leader: the config `pinfollow
+# experiment` and `pinfollow fit` need for this model. Everything else is the same as in
+# human_prosthetic_elbow.yaml; the participant's own W and K are the controller's, its
+# delay, noise and reaching those of experiment_3link.yaml. `pinfollow fit` also accepts
+# human_prosthetic_elbow.yaml itself (it starts its search from a default participant).
+#
+# A 3-D human (example-robot-data's ISB model) reaching with the right hand; the trunk,
+# clavicle and shoulder lead, a prosthetic elbow follows (the paper's section V, in 3-D).
+#
+# The model is Y up (ISB); base_placement stands it in a Z-up world with the pelvis 1.05 m
+# above the floor: world x forward, y to the left, z up. Only the trunk and the right arm
+# move; everything else is locked at the neutral standing posture. The right elbow's
+# pronation and the wrist are locked too: the elbow flexion is the only follower joint.
+#
+# The targets lie in front of the chest at 0.26-0.50 m from the shoulder, inside the
+# sphere the hand sweeps with the elbow held at its start angle (0.55 m): without the
+# elbow's help, the trunk must lean to reach them.
+name: human_participant_elbow
+model:
+  urdf: example-robot-data:human
+  base_placement: {xyz: [0.0, 0.0, 1.05], rpy: [1.5707963267948966, 0.0, 0.0]}
+  locked:
+    left_hip_Z: 0.0
+    left_hip_X: 0.0
+    left_hip_Y: 0.0
+    left_knee_Z: 0.0
+    left_ankle_Z: 0.0
+    left_ankle_X: 0.0
+    right_hip_Z: 0.0
+    right_hip_X: 0.0
+    right_hip_Y: 0.0
+    right_knee_Z: 0.0
+    right_ankle_Z: 0.0
+    right_ankle_X: 0.0
+    middle_cervical_Z: 0.0
+    middle_cervical_X: 0.0
+    middle_cervical_Y: 0.0
+    left_clavicle_joint_X: 0.0
+    left_shoulder_Z: 0.0
+    left_shoulder_X: 0.0
+    left_shoulder_Y: 0.0
+    left_elbow_Z: 0.0
+    left_elbow_Y: 0.0
+    left_wrist_Z: 0.0
+    left_wrist_X: 0.0
+    right_elbow_Y: 0.0
+    right_wrist_Z: 0.0
+    right_wrist_X: 0.0
+partition:
+  leader: [middle_lumbar_Z, middle_lumbar_X, middle_thoracic_Z, middle_thoracic_X,
+           middle_thoracic_Y, right_clavicle_joint_X, right_shoulder_Z, right_shoulder_X,
+           right_shoulder_Y]
+  follower: [right_elbow_Z]
+task:
+  frame: right_hand
+  axes: [x, y, z]
+  gain: 1.0
+  targets:
+    - [0.35, -0.20, 1.15]
+    - [0.25, -0.15, 1.30]
+    - [0.45, -0.25, 1.25]
+    - [0.30, -0.10, 1.00]
+    - [0.40, -0.35, 1.10]
+    - [0.20, -0.25, 1.10]
+  target_duration: 6.0
+posture:
+  # Upright trunk; the arm's own preferred posture is weak, the elbow has none.
+  reference: {right_shoulder_Z: 0.3}
+  gains:
+    middle_lumbar_Z: 2.0
+    middle_lumbar_X: 2.0
+    middle_thoracic_Z: 2.0
+    middle_thoracic_X: 2.0
+    middle_thoracic_Y: 2.0
+    right_clavicle_joint_X: 0.5
+    right_shoulder_Z: 0.2
+    right_shoulder_X: 0.2
+    right_shoulder_Y: 0.2
+weights:
+  middle_lumbar_Z: 1.0
+  middle_lumbar_X: 1.0
+  middle_thoracic_Z: 1.0
+  middle_thoracic_X: 1.0
+  middle_thoracic_Y: 1.0
+  right_clavicle_joint_X: 1.0
+  right_shoulder_Z: 1.0
+  right_shoulder_X: 1.0
+  right_shoulder_Y: 1.0
+  right_elbow_Z: 0.15
+leader:
+  type: simulated-human
+  assumes: paper
+  participant:
+    delay: 0.15             # s, visuomotor reaction delay
+    noise: 0.01             # rad/s, constant motor noise
+    signal_noise: 0.05      # signal-dependent motor noise (std per unit speed)
+    max_speed: 3.0          # rad/s
+    reaching: minimum-jerk
+    movement_time: 1.0      # s
+    seed: 0
+follower:
+  type: intent-filter
+  alpha: 40.0
+  # Used by `--set follower.type=linear-synergy`: the elbow turns with the shoulder
+  # flexion (the paper's SS variant, q3_dot = q2_dot).
+  synergy: {right_elbow_Z: {right_shoulder_Z: 1.0}}
+simulation:
+  dt: 0.01
+  initial: {right_shoulder_Z: 0.3, right_elbow_Z: 0.5}
