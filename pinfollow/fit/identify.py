@@ -13,9 +13,14 @@ The delay ``τ`` enters in two ways: which row the participant sees (``⌈τ/dt�
 back, a step function) and where on its planned path it compares the hand
 (continuous). So the search is a profile over the lag: for each lag a bounded
 quasi-Newton search (L-BFGS-B) over the other parameters and the delay within the lag's
-interval ``((lag−1)·dt, lag·dt]``. A coarse pass over all lags (a short search each) is
-followed by full searches around the best and restarts from seeded random starts there.
-Every search is a task on the executor.
+interval ``((lag−1)·dt, lag·dt]``. From a far start that profile has local optima (a
+longer delay and a shorter movement time make a similar bell), so the search starts
+from *stage 0*: in HC the participant's plan meets its task exactly (``J q̇ = v``), and a
+least-squares fit of the intended velocity ``v(τ, D, γ)`` to the recorded hand velocity
+``J y``, lag by lag, finds the timing whatever W and K are. The full search starts at the
+best lag of stage 0 and walks the profile outwards, lag by lag, until it is well above
+its best on both sides; then restarts from seeded random starts at the best lag. Every
+search is a task on the executor.
 
 Uncertainty: the profile over the lag (a 95 % interval of the delay where the
 log-likelihood is within 1.92 of its best), the spread of the restarts, and standard
@@ -38,7 +43,7 @@ import pinocchio as pin
 from ..errors import ConfigError, PinfollowError
 from ..human import Participant
 from .objective import negative_log_likelihood
-from .policy import PolicyData, PolicyParams
+from .policy import PolicyData, PolicyParams, lag_of
 from .recording import Recording
 from .space import Parameter, Space, make_parameter
 
@@ -52,8 +57,8 @@ DEFAULT_SCALARS = ("gain", "delay", "movement_time", "noise", "signal_noise")
 PROFILE_95 = 1.92
 #: The profile over the lag is extended while it is within this of the best.
 PROFILE_EXTEND = 2 * PROFILE_95 + 1
-#: L-BFGS-B iterations of a coarse and of a full search.
-COARSE_ITER, FULL_ITER = 6, 150
+#: L-BFGS-B iterations of a full search.
+FULL_ITER = 150
 
 
 @dataclass(frozen=True)
@@ -280,6 +285,7 @@ class SearchTask:
         start: Start in search coordinates.
         maxiter: Iterations of L-BFGS-B.
         label: What the task is (for the record).
+        staged: Hold the noise parameters first (see :func:`run_search`).
     """
 
     data: tuple[PolicyData, ...]
@@ -289,6 +295,7 @@ class SearchTask:
     start: np.ndarray
     maxiter: int
     label: str = ""
+    staged: bool = False
 
 
 @dataclass(frozen=True)
@@ -311,33 +318,50 @@ def total_nll(task: SearchTask, u: np.ndarray) -> float:
 
 
 def run_search(task: SearchTask) -> SearchResult:
-    """Minimise the loss from ``task.start`` with L-BFGS-B within the bounds."""
+    """Minimise the loss from ``task.start`` with L-BFGS-B within the bounds.
+
+    A staged task first holds the noise parameters at their start (the loss is then a
+    weighted least squares of the participant's command, which a poor start cannot
+    escape by calling everything noise), then searches all parameters from there.
+    """
     from scipy.optimize import minimize
 
     n_samples = sum(d.y.size for d in task.data)
+    bounds = np.array(task.space.bounds)
+    u = np.clip(task.start, bounds[:, 0], bounds[:, 1])
+    noise = [i for i, k in enumerate(task.space.keys) if k.endswith(("noise", "signal_noise"))]
+    free_sets = [np.arange(u.size)]
+    if task.staged and noise and len(noise) < u.size:
+        free_sets.insert(0, np.array([i for i in range(u.size) if i not in noise]))
+    nfev, res = 0, None
+    for free in free_sets:
+        held = u.copy()
 
-    def f(u: np.ndarray) -> float:
-        value = total_nll(task, u) / n_samples
-        return value if math.isfinite(value) else 1e6
+        def f(sub: np.ndarray, free: np.ndarray = free, held: np.ndarray = held) -> float:
+            full = held.copy()
+            full[free] = sub
+            value = total_nll(task, full) / n_samples
+            return value if math.isfinite(value) else 1e6
 
-    res = minimize(
-        f,
-        np.clip(task.start, *np.array(task.space.bounds).T),
-        method="L-BFGS-B",
-        bounds=task.space.bounds,
-        options={"maxiter": task.maxiter, "ftol": 1e-9, "gtol": 1e-5},
-    )
-    values = task.space.values(res.x)
+        res = minimize(
+            f,
+            u[free],
+            method="L-BFGS-B",
+            bounds=[tuple(b) for b in bounds[free]],
+            options={"maxiter": task.maxiter, "ftol": 1e-9, "gtol": 1e-5},
+        )
+        u = held.copy()
+        u[free] = res.x
+        nfev += int(res.nfev)
+    values = task.space.values(u)
     delay = values.get(PARTICIPANT + "delay", task.base.delay)
-    from .policy import lag_of
-
     return SearchResult(
         task.label,
         lag_of(delay, float(task.data[0].t[1] - task.data[0].t[0])),
-        np.array(res.x),
+        u,
         values,
         float(res.fun) * n_samples,
-        int(res.nfev),
+        nfev,
         bool(res.success),
     )
 
@@ -359,6 +383,51 @@ def lag_space(space: Space, lag: int, dt: float) -> Space:
     return Space(tuple(params))
 
 
+@dataclass(frozen=True)
+class TimingTask:
+    """Stage 0 at one lag: the participant's timing from the task-space velocity (picklable).
+
+    In HC the participant's plan meets its task exactly (``J q̇ = v``, eq. 4), so the
+    recorded hand velocity ``J y`` is the intended velocity ``v(τ, D, γ)`` plus the
+    motor noise through ``J``, whatever W and K are. A least-squares fit of ``v`` to it
+    finds τ, D and γ without the other parameters.
+
+    Attributes:
+        data: Recordings of participants commanding every joint (HC).
+        base: The other parameters (unused by ``v``).
+        space: The timing parameters searched (delay bounds of this lag).
+        lag: The lag.
+    """
+
+    data: tuple[PolicyData, ...]
+    base: PolicyParams
+    space: Space
+    lag: int
+
+
+def run_timing(task: TimingTask) -> tuple[int, dict[str, float], float]:
+    """Minimise ``Σ‖J y − v‖²`` over the timing parameters: (lag, values, the sum)."""
+    from scipy.optimize import minimize
+
+    from .policy import intended_velocity
+
+    hand = [np.einsum("kij,kj->ki", d.J[: d.rows], d.y) for d in task.data]
+
+    def f(u: np.ndarray) -> float:
+        p = replace(
+            task.base, **{k[len(PARTICIPANT) :]: v for k, v in task.space.values(u).items()}
+        )
+        return float(
+            sum(
+                np.sum((h - intended_velocity(d, p)[: d.rows]) ** 2)
+                for d, h in zip(task.data, hand, strict=True)
+            )
+        )
+
+    res = minimize(f, task.space.start, method="L-BFGS-B", bounds=task.space.bounds)
+    return task.lag, task.space.values(res.x), float(res.fun)
+
+
 # --- the whole of step 1 ----------------------------------------------------------------
 
 
@@ -371,7 +440,8 @@ class Identification:
         values: Identified value of each searched key.
         nll: The loss at the optimum (summed negative log-likelihood).
         samples: Number of recorded velocities in the loss.
-        profile: ``(lag, delay, nll)`` of every lag searched fully (and coarsely).
+        profile: ``{lag, delay, nll}`` of every lag searched.
+        timing_profile: Stage 0: ``{lag, sse, <timing keys>}`` of every lag.
         restarts: The restarts' end points (values and loss).
         std: Standard error of each key (Hessian; log-scale keys: relative, in log units).
         correlation: Correlation matrix of the searched keys (excluding the delay).
@@ -387,6 +457,7 @@ class Identification:
     nll: float
     samples: int
     profile: list[dict[str, float]] = field(default_factory=list)
+    timing_profile: list[dict[str, float]] = field(default_factory=list)
     restarts: list[dict[str, Any]] = field(default_factory=list)
     std: dict[str, float] = field(default_factory=dict)
     correlation: dict[str, dict[str, float]] = field(default_factory=dict)
@@ -404,7 +475,6 @@ def identify(
     *,
     seed: int = 0,
     restarts: int = 3,
-    coarse_lags: int = 10,
     say: Callable[[str], None] = lambda s: None,
     bar: Callable[[int, str], Any] | None = None,
 ) -> Identification:
@@ -417,7 +487,6 @@ def identify(
         executor: Where the searches run.
         seed: Seed of the restarts' random starts.
         restarts: Random restarts at the best lag.
-        coarse_lags: About how many lags the coarse pass tries.
         say: Progress messages.
         bar: Makes a progress bar ``bar(total, label)`` with ``update()``.
     """
@@ -433,9 +502,11 @@ def identify(
         lags = [0]
     n_searches = 0
 
-    def task(lag: int, start: np.ndarray, maxiter: int, label: str) -> SearchTask:
+    def task(
+        lag: int, start: np.ndarray, maxiter: int, label: str, staged: bool = False
+    ) -> SearchTask:
         sp = lag_space(space, lag, dt) if key in space.keys else space
-        return SearchTask(data, base.params, active, sp, start, maxiter, label)
+        return SearchTask(data, base.params, active, sp, start, maxiter, label, staged)
 
     def run(tasks: list[SearchTask], label: str) -> list[SearchResult]:
         nonlocal n_searches
@@ -449,26 +520,34 @@ def identify(
                 progress.update()
         return out
 
-    stride = max(1, math.ceil(len(lags) / coarse_lags))
-    coarse = lags[::stride]
-    if lags[-1] not in coarse:
-        coarse.append(lags[-1])
-    say(
-        f"identify: {len(space.keys)} parameters; coarse pass over {len(coarse)} of "
-        f"{len(lags)} delays"
-    )
-    results = {
-        r.lag: r
-        for r in run(
-            [task(lag, space.start, COARSE_ITER, "coarse") for lag in coarse], "coarse searches"
+    timing_keys = [PARTICIPANT + k for k in ("delay", "movement_time", "gain")]
+    timing_keys = [k for k in timing_keys if k in space.keys]
+    if data[0].reaching == "proportional":
+        timing_keys = [k for k in timing_keys if not k.endswith("movement_time")]
+    whole = tuple(d for d in data if d.mode == "all")
+    start = space.start.copy()
+    timing_profile: list[dict[str, float]] = []
+    first_lag = lag_of(base.params.delay, dt) if lag_of(base.params.delay, dt) in lags else lags[0]
+    if whole and timing_keys:
+        sub = Space(tuple(p for p in space.params if p.key in timing_keys))
+        say(
+            f"identify: timing (delay, movement time, task gain) from the hand velocity of "
+            f"{len(whole)} HC recording(s), over {len(lags)} delays"
         )
-    }
-    first = min(results.values(), key=lambda r: r.nll)
-    # the coarse optimum's neighbours within a stride, searched fully from it
-    todo = [lag for lag in lags if abs(lag - first.lag) <= stride // 2]
+        tasks = [TimingTask(whole, base.params, lag_space(sub, lag, dt), lag) for lag in lags]
+        progress = bar(len(tasks), "timing searches") if bar else None
+        timing = []
+        for fut in [executor.submit(run_timing, t) for t in tasks]:
+            timing.append(fut.result())
+            if progress:
+                progress.update()
+        first_lag, values, _ = min(timing, key=lambda r: r[2])
+        timing_profile = [{"lag": lag, "sse": sse, **v} for lag, v, sse in timing]
+        for k, v in values.items():
+            start[space.index(k)] = space.params[space.index(k)].to_u(v)
+    say(f"identify: {len(space.keys)} parameters, from the delay {first_lag * dt:.3g} s outwards")
     fine = {
-        r.lag: r
-        for r in run([task(lag, first.u, FULL_ITER, "profile") for lag in todo], "profile searches")
+        r.lag: r for r in run([task(first_lag, start, FULL_ITER, "profile")], "profile searches")
     }
     rng = np.random.default_rng(seed)
     rs: list[SearchResult] = []
@@ -490,7 +569,7 @@ def identify(
                 0.5 * (lows + (highs - lows) * rng.random(lows.size) + top.u)
                 for _ in range(restarts)
             ]
-            batch += [task(top.lag, s0, FULL_ITER, "restart") for s0 in starts]
+            batch += [task(top.lag, s0, FULL_ITER, "restart", staged=True) for s0 in starts]
         if not batch:
             break
         for r in run(batch, "profile searches" if todo else "restarts"):
@@ -502,25 +581,10 @@ def identify(
                 fine[r.lag] = r
     top = min(fine.values(), key=lambda r: r.nll)
     profile = sorted(
-        [
-            {
-                "lag": r.lag,
-                "delay": r.values.get(key, base.params.delay),
-                "nll": r.nll,
-                "full": True,
-            }
+        (
+            {"lag": r.lag, "delay": r.values.get(key, base.params.delay), "nll": r.nll}
             for r in fine.values()
-        ]
-        + [
-            {
-                "lag": r.lag,
-                "delay": r.values.get(key, base.params.delay),
-                "nll": r.nll,
-                "full": False,
-            }
-            for lag, r in results.items()
-            if lag not in fine
-        ],
+        ),
         key=lambda d: d["lag"],
     )
     samples = sum(d.y.size for d in data)
@@ -528,13 +592,12 @@ def identify(
     ident.restarts = [{"values": r.values, "nll": r.nll, "lag": r.lag} for r in rs]
     ident.searches = {
         "searches": n_searches,
-        "evaluations": sum(r.nfev for r in [*results.values(), *fine.values(), *rs]),
+        "evaluations": sum(r.nfev for r in [*fine.values(), *rs]),
     }
-    in_95 = [d["delay"] for d in profile if d["full"] and d["nll"] - top.nll <= PROFILE_95]
+    ident.timing_profile = timing_profile
+    in_95 = [d["lag"] for d in profile if d["nll"] - top.nll <= PROFILE_95]
     if key in space.keys and in_95:
-        lo_lag = min(d["lag"] for d in profile if d["full"] and d["nll"] - top.nll <= PROFILE_95)
-        hi_lag = max(d["lag"] for d in profile if d["full"] and d["nll"] - top.nll <= PROFILE_95)
-        ident.delay_interval = (max(0.0, (lo_lag - 1) * dt), hi_lag * dt)
+        ident.delay_interval = (max(0.0, (min(in_95) - 1) * dt), max(in_95) * dt)
     lag_sp = lag_space(space, top.lag, dt) if key in space.keys else space
     _uncertainty(ident, SearchTask(data, base.params, active, lag_sp, top.u, 0), key)
     params = policy_params(base.params, active, ident.values)
@@ -543,10 +606,11 @@ def identify(
 
 
 def lag_space_ok(p: Parameter, lag: int, dt: float) -> bool:
-    """Whether the interval of ``lag`` meets the delay's bounds."""
-    low = 0.0 if lag == 0 else (lag - 1) * dt
-    high = lag * dt
-    return high >= p.low - 1e-12 and low <= p.high + 1e-12 and not (lag > 0 and high <= p.low)
+    """Whether the delay interval of ``lag`` meets the delay's bounds in more than a point."""
+    if lag == 0:
+        return p.low <= 0.0
+    low, high = max((lag - 1) * dt + 1e-6, p.low), min(lag * dt, p.high)
+    return high - low > 1e-6
 
 
 def hessian(f: Callable[[np.ndarray], float], u: np.ndarray, h: float = 1e-3) -> np.ndarray:

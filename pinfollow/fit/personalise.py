@@ -142,30 +142,31 @@ def _check_objective(objective: Sequence[str], metrics: Mapping[str, float]) -> 
             )
 
 
-def relocate_paths(cfg: dict[str, Any], from_dir: Path, to_dir: Path) -> dict[str, Any]:
-    """The config with its file paths rewritten to resolve from ``to_dir`` (named models kept)."""
+def absolute_paths(cfg: dict[str, Any], from_dir: Path) -> dict[str, Any]:
+    """The config with its file paths made absolute (named models kept as names).
+
+    Relative paths of a config resolve from its own folder; the personal config is
+    written elsewhere, so its paths are written absolute (as ``pinfollow run`` writes
+    them in a run's ``config.yaml``): they resolve from the output folder wherever it is
+    moved.
+    """
     out = copy.deepcopy(cfg)
 
-    def move(spec: str) -> str:
+    def absolute(spec: str) -> str:
         p = Path(spec).expanduser()
         p = p if p.is_absolute() else from_dir / p
-        if not p.exists():
-            return spec  # a named model (sagittal_arm, example-robot-data:human)
-        try:
-            return os.path.relpath(p.resolve(), to_dir.resolve())
-        except ValueError:  # another drive
-            return str(p.resolve())
+        return str(p.resolve()) if p.exists() else spec  # else a named model (sagittal_arm)
 
     model = out.get("model") or {}
     if isinstance(model.get("urdf"), str):
-        model["urdf"] = move(model["urdf"])
+        model["urdf"] = absolute(model["urdf"])
     if isinstance(model.get("package_dirs"), list):
         model["package_dirs"] = [
-            move(d) if isinstance(d, str) else d for d in model["package_dirs"]
+            absolute(d) if isinstance(d, str) else d for d in model["package_dirs"]
         ]
     for dev in model.get("attach") or []:
         if isinstance(dev, dict) and isinstance(dev.get("urdf"), str):
-            dev["urdf"] = move(dev["urdf"])
+            dev["urdf"] = absolute(dev["urdf"])
     return out
 
 
@@ -256,6 +257,7 @@ def fit_person(
     base = base_participant(cfg, base_dir)
     space = identification_space(base, bounds)
     objective_keys = _objective(objective or settings.get("objective"), base.active)
+    _check_objective(objective_keys, _metric_names(recordings[0].config, base_dir))
     console.say(
         f"fit: {config_path} with {len(recordings)} recording(s): "
         + ", ".join(f"{r.condition} {r.duration:g} s" for r in recordings)
@@ -353,6 +355,16 @@ def fit_person(
     )  # fmt: skip
 
 
+def _metric_names(cfg: Mapping[str, Any], base_dir: str) -> dict[str, float]:
+    """The metrics a run of ``cfg`` reports (from a run of two steps)."""
+    from ..config import build_scenario
+    from ..loop import simulate
+
+    scenario = build_scenario(cfg, base_dir=base_dir)
+    scenario.duration = 2 * scenario.dt
+    return simulate(scenario).metrics()
+
+
 def _validate_tuning(
     cfg: Mapping[str, Any], base_dir: str, space: Any, objective: Sequence[str]
 ) -> None:
@@ -367,7 +379,7 @@ def _validate_tuning(
         except PinfollowError as exc:
             raise ConfigError(f"a tuned parameter does not fit the config: {exc}") from None
     scenario.duration = 2 * scenario.dt
-    _check_objective(objective, simulate(scenario).metrics())
+    _check_objective(objective, simulate(scenario).metrics())  # the personal config's metrics
 
 
 def _free_runs(

@@ -2,9 +2,9 @@
 
 * ``personal.yaml``: the input config with the identified participant
   (``leader.type: simulated-human``, a complete ``leader.participant``) and the tuned
-  follower merged in; its file paths are rewritten to resolve from the output folder, so
-  ``pinfollow run DIR/personal.yaml`` and ``pinfollow experiment DIR/personal.yaml`` run
-  it as it is.
+  follower merged in; its file paths are made absolute, so ``pinfollow run
+  DIR/personal.yaml`` and ``pinfollow experiment DIR/personal.yaml`` run it as it is,
+  wherever DIR is moved.
 * ``report.json``: ``participant`` (identified dotted keys → values), ``follower``
   (tuned dotted keys → values), ``fit_error``, ``objective`` (default vs personal on the
   held-out test targets, every metric beside it, with the spread over noise seeds),
@@ -27,7 +27,7 @@ import numpy as np
 
 from ..files import atomic_open, write_json, write_text
 from .objective import CONSTRAINED, objective_value
-from .personalise import FitResult, relocate_paths
+from .personalise import FitResult, absolute_paths
 
 PARTICIPANT = "leader.participant."
 
@@ -56,6 +56,7 @@ def report_dict(result: FitResult) -> dict[str, Any]:
         "ci95": {},
         "restarts": ident.restarts,
         "delay_profile": ident.profile,
+        "timing_profile": ident.timing_profile,
         "least_determined": ident.directions[: min(4, len(ident.directions))],
         "correlation": ident.correlation,
     }
@@ -182,7 +183,7 @@ def personal_yaml(result: FitResult, out: Path) -> str:
     """Text of ``personal.yaml`` (paths resolving from ``out``)."""
     from ..config import dump_config
 
-    cfg = relocate_paths(result.personal, result.config_path.resolve().parent, out)
+    cfg = absolute_paths(result.personal, result.config_path.resolve().parent)
     keys = ", ".join(result.tuning.chosen) or "none"
     head = (
         f"# Personal config written by `pinfollow fit` from {result.config_path.name} and "
