@@ -546,12 +546,23 @@ def identify(
         for k, v in values.items():
             start[space.index(k)] = space.params[space.index(k)].to_u(v)
     say(f"identify: {len(space.keys)} parameters, from the delay {first_lag * dt:.3g} s outwards")
-    fine = {
-        r.lag: r for r in run([task(first_lag, start, FULL_ITER, "profile")], "profile searches")
-    }
+    first = task(first_lag, start, FULL_ITER, "profile", staged=True)
     rng = np.random.default_rng(seed)
+    lows, highs = np.array(first.space.bounds).T
+    # restarts from seeded random points of the box, halfway to the start (a start on a far
+    # corner of a 10-dimensional box only costs iterations), beside the first search
+    starts = [
+        0.5 * (lows + (highs - lows) * rng.random(lows.size) + start) for _ in range(restarts)
+    ]
+    batch = [first] + [task(first_lag, s0, FULL_ITER, "restart", staged=True) for s0 in starts]
     rs: list[SearchResult] = []
-    while True:
+    fine: dict[int, SearchResult] = {}
+    while batch:
+        for r in run(batch, "searches" if not fine else "profile searches"):
+            if r.label == "restart":
+                rs.append(r)
+            if r.lag not in fine or r.nll < fine[r.lag].nll:
+                fine[r.lag] = r
         top = min(fine.values(), key=lambda r: r.nll)
         # walk the profile outwards until it is well above the best on both sides
         batch = []
@@ -559,26 +570,6 @@ def identify(
             nxt = edge + step
             if nxt in lags and nxt not in fine and fine[edge].nll - top.nll < PROFILE_EXTEND:
                 batch.append(task(nxt, fine[edge].u, FULL_ITER, "profile"))
-        todo = bool(batch)
-        if not todo and not rs and restarts:
-            lag_sp = lag_space(space, top.lag, dt) if key in space.keys else space
-            lows, highs = np.array(lag_sp.bounds).T
-            # random starts in the box, halfway to the best point (a start on a far corner
-            # of a 10-dimensional box only costs iterations)
-            starts = [
-                0.5 * (lows + (highs - lows) * rng.random(lows.size) + top.u)
-                for _ in range(restarts)
-            ]
-            batch += [task(top.lag, s0, FULL_ITER, "restart", staged=True) for s0 in starts]
-        if not batch:
-            break
-        for r in run(batch, "profile searches" if todo else "restarts"):
-            if r.label == "restart":
-                rs.append(r)
-                if r.lag not in fine or r.nll < fine[r.lag].nll:
-                    fine[r.lag] = r
-            else:
-                fine[r.lag] = r
     top = min(fine.values(), key=lambda r: r.nll)
     profile = sorted(
         (
