@@ -359,3 +359,27 @@ def test_bad_fit_options_exit_2(fit_dir: Path, capsys) -> None:
     assert "LOW < HIGH" in capsys.readouterr().err
     assert main([*base, "--objective", "mean_abs_q.hips", "--jobs", "1", "--restarts", "0"]) == 2
     assert "Did you mean 'mean_abs_q.hip'" in capsys.readouterr().err
+
+
+def test_cached_loss_is_the_loss(fit_dir: Path) -> None:
+    """The loss that reuses the intended velocity and the mean command gives the same values."""
+    from pinfollow.fit.identify import CachedLoss, SearchTask, lag_space, total_nll
+
+    cfg = _config(fit_dir)
+    data = tuple(
+        policy_data(read_run_folder(fit_dir / n, cfg, str(fit_dir)), str(fit_dir))
+        for n in ("hc", "pc")
+    )
+    base = base_participant(cfg, str(fit_dir))
+    space = lag_space(identification_space(base, config_bounds(cfg, None)), 11, 0.02)
+    task = SearchTask(data, base.params, tuple(base.active), space, space.start, 1)
+    loss = CachedLoss(task)
+    rng = np.random.default_rng(0)
+    lows, highs = np.array(space.bounds).T
+    for _ in range(3):
+        u = lows + (highs - lows) * rng.random(lows.size)
+        for i in range(u.size):  # a finite-difference sweep: one coordinate at a time
+            step = u.copy()
+            step[i] += 1e-4
+            assert loss(u) == total_nll(task, u)
+            assert loss(step) == total_nll(task, step)

@@ -56,7 +56,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="tune only the --param keys (default: also alpha, the follower's W, the posture gains)",
     )
     p.add_argument("--held-out", type=int, help="targets in each held-out set (default 12)")
-    p.add_argument("--restarts", type=int, default=2, help="random restarts of step 1 (default 2)")
+    p.add_argument("--restarts", type=int, default=1, help="random restarts of step 1 (default 1)")
     p.add_argument("--generations", type=int, default=8, help="generations of step 2 (default 8)")
     p.add_argument(
         "--population", type=int, default=10, help="candidates per generation (default 10)"
@@ -129,7 +129,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
         print(f"  {key:44s} {value:10.4g}   (default {tuning.default.get(key, float('nan')):.4g})")
     d, p = tuning.test["default"]["mean"], tuning.test["personal"]["mean"]
     print(
-        f"held-out test targets ({len(tuning.test_targets)}, "
+        f"held-out test targets ({0 if tuning.test_targets is None else len(tuning.test_targets)}, "
         f"{len(tuning.test['default']['runs'])} noise seeds): default -> personal"
     )
     for key in [*result.objective, "distance_error", "time_to_reach", "path_deviation"]:

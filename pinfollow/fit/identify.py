@@ -78,7 +78,7 @@ class Base:
     n_leader: int
 
 
-def base_participant(config: Mapping[str, Any], base_dir: str) -> Base:
+def base_participant(config: dict[str, Any], base_dir: str) -> Base:
     """The config's participant, read through the scenario builder.
 
     The builder merges the participant's own W and K over the config's, so this does not.
@@ -317,6 +317,46 @@ def total_nll(task: SearchTask, u: np.ndarray) -> float:
     return sum(negative_log_likelihood(d, params) for d in task.data)
 
 
+class CachedLoss:
+    """:func:`total_nll` keeping the last intended velocity and the last mean command.
+
+    A finite-difference gradient moves one parameter at a time: moving W or K leaves the
+    intended velocity (γ, τ, D) as it was, moving the noise leaves the mean command as it
+    was, and neither is computed again. Same values as :func:`total_nll`.
+    """
+
+    def __init__(self, task: SearchTask):
+        self.task = task
+        self._v_key: tuple | None = None
+        self._v: list[np.ndarray] = []
+        self._mu_key: tuple | None = None
+        self._mu: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+
+    def __call__(self, u: np.ndarray) -> float:
+        """The loss at ``u``."""
+        from .policy import intended_velocity, log_likelihood, noise_sd, predict
+
+        task = self.task
+        p = policy_params(task.base, task.active, task.space.values(u))
+        v_key = (p.gain, p.delay, p.movement_time)
+        if v_key != self._v_key:
+            self._v = [intended_velocity(d, p) for d in task.data]
+            self._v_key, self._mu_key = v_key, None
+        mu_key = (v_key, p.weights.tobytes(), p.gains.tobytes(), p.max_speed)
+        if mu_key != self._mu_key:
+            self._mu = []
+            for d, v in zip(task.data, self._v, strict=True):
+                mu, _, lo, hi = predict(d, p, v)
+                self._mu.append((mu, lo, hi))
+            self._mu_key = mu_key
+        return float(
+            -sum(
+                np.sum(log_likelihood(d.y, mu, noise_sd(p, mu), lo, hi))
+                for d, (mu, lo, hi) in zip(task.data, self._mu, strict=True)
+            )
+        )
+
+
 def run_search(task: SearchTask) -> SearchResult:
     """Minimise the loss from ``task.start`` with L-BFGS-B within the bounds.
 
@@ -327,20 +367,21 @@ def run_search(task: SearchTask) -> SearchResult:
     from scipy.optimize import minimize
 
     n_samples = sum(d.y.size for d in task.data)
+    loss = CachedLoss(task)
     bounds = np.array(task.space.bounds)
     u = np.clip(task.start, bounds[:, 0], bounds[:, 1])
     noise = [i for i, k in enumerate(task.space.keys) if k.endswith(("noise", "signal_noise"))]
     free_sets = [np.arange(u.size)]
     if task.staged and noise and len(noise) < u.size:
         free_sets.insert(0, np.array([i for i in range(u.size) if i not in noise]))
-    nfev, res = 0, None
+    nfev, fun, success = 0, math.inf, False
     for free in free_sets:
         held = u.copy()
 
         def f(sub: np.ndarray, free: np.ndarray = free, held: np.ndarray = held) -> float:
             full = held.copy()
             full[free] = sub
-            value = total_nll(task, full) / n_samples
+            value = loss(full) / n_samples
             return value if math.isfinite(value) else 1e6
 
         res = minimize(
@@ -353,6 +394,7 @@ def run_search(task: SearchTask) -> SearchResult:
         u = held.copy()
         u[free] = res.x
         nfev += int(res.nfev)
+        fun, success = float(res.fun), bool(res.success)
     values = task.space.values(u)
     delay = values.get(PARTICIPANT + "delay", task.base.delay)
     return SearchResult(
@@ -360,9 +402,9 @@ def run_search(task: SearchTask) -> SearchResult:
         lag_of(delay, float(task.data[0].t[1] - task.data[0].t[0])),
         u,
         values,
-        float(res.fun) * n_samples,
+        fun * n_samples,
         nfev,
-        bool(res.success),
+        success,
     )
 
 
@@ -414,9 +456,7 @@ def run_timing(task: TimingTask) -> tuple[int, dict[str, float], float]:
     hand = [np.einsum("kij,kj->ki", d.J[: d.rows], d.y) for d in task.data]
 
     def f(u: np.ndarray) -> float:
-        p = replace(
-            task.base, **{k[len(PARTICIPANT) :]: v for k, v in task.space.values(u).items()}
-        )
+        p = policy_params(task.base, (), task.space.values(u))
         return float(
             sum(
                 np.sum((h - intended_velocity(d, p)[: d.rows]) ** 2)

@@ -183,7 +183,7 @@ def fit_person(
     held_out: int | None = None,
     tune_seeds: int = 2,
     test_seeds: int = 3,
-    restarts: int = 2,
+    restarts: int = 1,
     generations: int = 8,
     population: int = 10,
     progress: bool | Any = True,
@@ -375,7 +375,7 @@ def _validate_tuning(
     for end in (0, 1):
         values = {p.key: (p.low, p.high)[end] for p in space.params}
         try:
-            scenario = build_scenario(apply_overrides(cfg, values), base_dir=base_dir)
+            scenario = build_scenario(apply_overrides(dict(cfg), values), base_dir=base_dir)
         except PinfollowError as exc:
             raise ConfigError(f"a tuned parameter does not fit the config: {exc}") from None
     scenario.duration = 2 * scenario.dt
@@ -392,7 +392,8 @@ def _free_runs(
     """The fitted participant run under each recording's condition, targets and start."""
     from ..config import build_scenario
 
-    runs, meta = [], []
+    runs: list[Simulation] = []
+    meta: list[tuple[Recording, list[str], list[int]] | None] = []
     for i, rec in enumerate(recordings):
         targets, hold = rec.targets()
         scenario = build_scenario(rec.config, base_dir=base_dir)

@@ -209,9 +209,14 @@ def _smallest_eigenvalues(A: np.ndarray, threshold: float) -> np.ndarray:
 
 
 def predict(
-    data: PolicyData, p: PolicyParams
+    data: PolicyData, p: PolicyParams, v: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The participant's mean command, its noise and clip bounds at rows 0 … K−2.
+
+    Args:
+        data: The recording.
+        p: The participant's parameters.
+        v: :func:`intended_velocity` of ``p`` if already known (it depends on γ, τ, D only).
 
     Returns:
         ``mu`` (K−1 × c) [rad/s], the command before its noise; ``sd`` (K−1 × c), the
@@ -221,11 +226,12 @@ def predict(
     K = data.rows
     c = data.J.shape[2]
     w, gains = p.weights[:c], p.gains[:c]
-    v = intended_velocity(data, p)[:K]
+    v = (intended_velocity(data, p) if v is None else v)[:K]
     plan = solve_rows(data, v, w, gains)
     keep = slice(0, data.n_leader) if data.mode == "paper" else slice(None)
     out = plan[:, keep]
     if data.lower is not None:
+        assert data.upper is not None
         lo, hi = data.lower[:K], data.upper[:K]
         over = np.flatnonzero(np.any((out < lo) | (out > hi), axis=1))
         if over.size:
@@ -239,7 +245,7 @@ def predict(
     peak = np.max(np.abs(out), axis=1)
     scale = np.where(peak > p.max_speed, p.max_speed / np.where(peak > 0, peak, 1.0), 1.0)
     mu = out * scale[:, None]
-    sd = p.noise + p.signal_noise * np.abs(mu)
+    sd = noise_sd(p, mu)
     if data.lower is None:
         inf = np.full_like(mu, np.inf)
         return mu, sd, -inf, inf
@@ -275,6 +281,11 @@ def _redistribute(
             inverse = cache[frozen] = WeightedInverse(wf, damping)
         qdot = inverse.solve(J, v, hat)[keep]
     return qdot
+
+
+def noise_sd(p: PolicyParams, mu: np.ndarray) -> np.ndarray:
+    """Standard deviation of the motor noise on a command ``mu``: ``σ₀ + σ₁|mu|`` [rad/s]."""
+    return p.noise + p.signal_noise * np.abs(mu)
 
 
 def log_likelihood(

@@ -206,7 +206,7 @@ def _condition_config(
             merged[section] = _deep_merge(merged[section], value)
         else:
             merged[section] = copy.deepcopy(value)
-    lead = own.get("leader") if isinstance(own.get("leader"), Mapping) else {}
+    lead = own["leader"] if isinstance(own.get("leader"), Mapping) else {}
     assumes = lead.get("assumes") or CONDITIONS[condition]["leader.assumes"]
     base_lead = dict(merged.get("leader") or {})
     base_lead.pop("recording", None)

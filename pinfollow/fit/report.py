@@ -100,19 +100,19 @@ def report_dict(result: FitResult) -> dict[str, Any]:
             "leader.participant.reaching": f"kept: {result.participant['reaching']}",
         },
     }
-    d, p = tuning.test["default"], tuning.test["personal"]
+    dt_, pt_ = tuning.test["default"], tuning.test["personal"]
     objective = {
         "metric": "+".join(result.objective),
         "margin": result.margin,
         "targets": _finite(tuning.test_targets),
-        "noise_seeds": len(d["runs"]),
-        "default": objective_value(d["mean"], result.objective),
-        "personal": objective_value(p["mean"], result.objective),
-        "default_metrics": d["mean"],
-        "personal_metrics": p["mean"],
-        "default_std": d["std"],
-        "personal_std": p["std"],
-        "paired_change": _paired(d["runs"], p["runs"], result.objective),
+        "noise_seeds": len(dt_["runs"]),
+        "default": objective_value(dt_["mean"], result.objective),
+        "personal": objective_value(pt_["mean"], result.objective),
+        "default_metrics": dt_["mean"],
+        "personal_metrics": pt_["mean"],
+        "default_std": dt_["std"],
+        "personal_std": pt_["std"],
+        "paired_change": _paired(dt_["runs"], pt_["runs"], result.objective),
         "accepted": tuning.accepted,
         "reason": tuning.reason or None,
     }
@@ -166,7 +166,9 @@ def report_dict(result: FitResult) -> dict[str, Any]:
     )
 
 
-def _paired(default_runs: list, personal_runs: list, objective: list[str]) -> dict[str, float]:
+def _paired(
+    default_runs: list, personal_runs: list, objective: list[str]
+) -> dict[str, dict[str, float]]:
     """Mean and standard deviation over noise seeds of personal − default, per metric."""
     keys = [*dict.fromkeys([*objective, *CONSTRAINED])]
     out = {}
@@ -290,8 +292,9 @@ def plot_tradeoff(result: FitResult, path: Path) -> Path:
                     label=label)  # fmt: skip
     ax.set_xlabel(f"{'+'.join(obj)} (hip use) [rad]")
     ax.set_ylabel("time to reach [s]")
+    n_targets = 0 if tuning.tune_targets is None else len(tuning.tune_targets)
     ax.set_title(
-        f"tuning candidates on {len(tuning.tune_targets)} held-out targets (mean of noise seeds)",
+        f"tuning candidates on {n_targets} held-out targets (mean of noise seeds)",
         fontsize=9,
     )
     ax.legend(fontsize=7)

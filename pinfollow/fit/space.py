@@ -101,7 +101,7 @@ class Space:
         """The start in search coordinates."""
         return np.array([p.to_u(p.start) for p in self.params])
 
-    def values(self, u: Sequence[float]) -> dict[str, float]:
+    def values(self, u: Sequence[float] | np.ndarray) -> dict[str, float]:
         """Dotted key → value at ``u``."""
         return {p.key: p.from_u(float(x)) for p, x in zip(self.params, u, strict=True)}
 

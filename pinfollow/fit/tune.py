@@ -103,6 +103,13 @@ def default_value(cfg: Mapping[str, Any], key: str) -> float | None:
     return float(node)
 
 
+def _value(cfg: Mapping[str, Any], key: str) -> float:
+    v = default_value(cfg, key)
+    if v is None:
+        raise ConfigError(f"{key}: the config has no value for it")
+    return v
+
+
 def tuning_space(
     cfg: Mapping[str, Any],
     active: Sequence[str],
@@ -126,9 +133,9 @@ def tuning_space(
     values: dict[str, float] = {}
     if defaults:
         if ftype in ALPHA_TYPES:
-            values["follower.alpha"] = default_value(cfg, "follower.alpha")
+            values["follower.alpha"] = _value(cfg, "follower.alpha")
         for name in active[1:]:
-            values[f"follower.weights.{name}"] = default_value(cfg, f"follower.weights.{name}")
+            values[f"follower.weights.{name}"] = _value(cfg, f"follower.weights.{name}")
         gains = (cfg.get("posture") or {}).get("gains") or {}
         for name in active:
             if float(gains.get(name, 0.0) or 0.0) > 0:
@@ -359,7 +366,7 @@ def tune(
             else "no candidate beat the default follower within the margin on the tuning targets"
         )
     )
-    cands = [{}] + ([res.chosen] if best else [])
+    cands: list[dict[str, float]] = [{}] + ([res.chosen] if best else [])
     runs = _batch(test_cfg, base_dir, cands, test_seeds, executor)
     for name, r in zip(("default", "chosen"), runs, strict=False):
         res.test[name] = {"mean": mean_metrics(r), "std": std_metrics(r), "runs": r}
