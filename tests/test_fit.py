@@ -383,3 +383,65 @@ def test_cached_loss_is_the_loss(fit_dir: Path) -> None:
             step[i] += 1e-4
             assert loss(u) == total_nll(task, u)
             assert loss(step) == total_nll(task, step)
+
+
+HUMAN_TARGETS = [[0.35, -0.20, 1.15], [0.25, -0.15, 1.30], [0.45, -0.25, 1.25], [0.30, -0.10, 1.00]]
+HUMAN_PERSON = [
+    "--set", "leader.participant.delay=0.2",
+    "--set", "leader.participant.posture_gains.middle_lumbar_Z=1.0",
+    "--set", "leader.participant.weights.right_elbow_Z=0.3",
+]  # fmt: skip
+
+
+@pytest.fixture(scope="session")
+def human_runs(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """HC and PC recordings of a person on the 3-D human (4 targets, 2.5 s each)."""
+    root = tmp_path_factory.mktemp("fit_human")
+    for name, ftype in (("hc", "centralized"), ("pc", "intent-filter")):
+        args = ["run", str(CONFIGS / "human_participant_elbow.yaml"), "--out", str(root / name)]
+        args += ["--set", f"follower.type={ftype}", "--set", f"task.targets={HUMAN_TARGETS}"]
+        args += ["--set", "task.target_duration=2.5", *HUMAN_PERSON, "--no-plot"]
+        assert main(args) == 0
+    return root
+
+
+def test_prediction_is_the_participants_command_in_3d(human_runs: Path) -> None:
+    """The same row-by-row check on the 3-D human (10 joints, 3 task axes)."""
+    cfg = read_yaml(CONFIGS / "human_prosthetic_elbow.yaml")  # the paper leader's config
+    for name, mode in (("hc", "all"), ("pc", "paper")):
+        rec = read_run_folder(human_runs / name, cfg, str(CONFIGS))
+        data = policy_data(rec, str(CONFIGS))
+        truth = read_yaml(human_runs / name / "config.yaml")["leader"]["participant"]
+        quiet = {**truth, "noise": 0.0, "signal_noise": 0.0}
+        human = build_scenario(
+            apply_overrides(rec.config, {"leader.participant": quiet}), base_dir=str(CONFIGS)
+        ).leader
+        human.reset()
+        over = {"leader.type": "simulated-human", "leader.participant": truth}
+        params = base_participant(apply_overrides(cfg, over), str(CONFIGS)).params
+        mu, _, lo, hi = predict(data, params)
+        ref = []
+        for k in range(data.rows):
+            out = human.command(rec.q[k], rec.x_d[k], rec.t[k])
+            ref.append(human.last_plan if mode == "all" else out)
+        np.testing.assert_allclose(np.clip(mu, lo, hi), np.array(ref), rtol=0, atol=1e-12)
+
+
+@pytest.mark.slow
+def test_fit_on_the_3d_human(human_runs: Path, tmp_path: Path) -> None:
+    """`pinfollow fit` on configs/human_prosthetic_elbow.yaml (the paper's leader) as it is."""
+    out = tmp_path / "out"
+    args = ["fit", str(CONFIGS / "human_prosthetic_elbow.yaml"), str(human_runs / "hc")]
+    args += [str(human_runs / "pc"), "--out", str(out), "--jobs", "1", "--held-out", "2"]
+    args += ["--generations", "1", "--population", "4", "--restarts", "0", "--no-progress"]
+    args += ["--tune-seeds", "1", "--test-seeds", "1", "--no-default-params"]
+    args += ["--param", "follower.alpha=20:80"]
+    assert main(args) == 0
+    report = json.loads((out / "report.json").read_text())
+    p = report["participant"]
+    assert abs(p["leader.participant.delay"] - 0.2) <= 0.02
+    assert p["leader.participant.posture_gains.middle_lumbar_Z"] == pytest.approx(1.0, rel=0.1)
+    assert p["leader.participant.weights.right_elbow_Z"] == pytest.approx(0.3, rel=0.1)
+    personal = read_yaml(out / "personal.yaml")
+    assert personal["leader"]["type"] == "simulated-human"
+    assert main(["check", str(out / "personal.yaml")]) == 0
