@@ -19,9 +19,11 @@ targets, and the default follower's ``h₀, e₀, r₀`` on the same targets and
 
     score = h/h₀ + P · ( max(0, e/e₀ − 1 − m) + max(0, r/r₀ − 1 − m) )
 
-with margin ``m`` (default 10 %) and penalty ``P = 10``. A candidate is *feasible* when
-both brackets are zero; the chosen follower is the feasible candidate of lowest ``h``
-(the default itself when none is lower). The default scores exactly 1.
+with margin ``m`` and penalty ``P = 10``. A candidate is *feasible* when both brackets
+are zero; the chosen follower is the feasible candidate of lowest ``h`` (the default
+itself when none is lower). The default scores exactly 1. (The tuning uses half the
+user's margin on its own targets, the whole margin on the test targets: see
+:mod:`pinfollow.fit.tune`.)
 """
 
 from __future__ import annotations

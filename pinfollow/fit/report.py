@@ -28,6 +28,7 @@ import numpy as np
 from ..files import atomic_open, write_json, write_text
 from .objective import CONSTRAINED, objective_value
 from .personalise import FitResult, absolute_paths
+from .tune import SELECTION_SHARE
 
 PARTICIPANT = "leader.participant."
 
@@ -266,9 +267,9 @@ def plot_tradeoff(result: FitResult, path: Path) -> Path:
     ok = np.array([e["feasible"] for e in ev])
     fig, ax = plt.subplots(figsize=(6.4, 4.6))
     if pts.size:
-        ax.scatter(pts[~ok, 0], pts[~ok, 1], s=12, c="0.75", label="candidate (outside the margin)")
+        ax.scatter(pts[~ok, 0], pts[~ok, 1], s=12, c="0.75", label="candidate (outside)")
         ax.scatter(
-            pts[ok, 0], pts[ok, 1], s=14, c="tab:blue", label="candidate (within the margin)"
+            pts[ok, 0], pts[ok, 1], s=14, c="tab:blue", label="candidate (within the limits)"
         )
         front = pareto_front(pts)
         ax.step(
@@ -280,8 +281,9 @@ def plot_tradeoff(result: FitResult, path: Path) -> Path:
             label="non-dominated front",
         )
     dm = tuning.default_metrics
-    ax.axhline((1 + result.margin) * dm["time_to_reach"], color="0.4", lw=0.8, ls="--",
-               label=f"time to reach limit (+{result.margin:.0%})")  # fmt: skip
+    select = SELECTION_SHARE * result.margin
+    ax.axhline((1 + select) * dm["time_to_reach"], color="0.4", lw=0.8, ls="--",
+               label=f"time to reach limit of the choice (+{select:.0%})")  # fmt: skip
     ax.plot(objective_value(dm, obj), dm["time_to_reach"], "k*", ms=14, label="default follower")
     if tuning.candidate is not None:
         match = [e for e in ev if e["values"] == tuning.candidate]

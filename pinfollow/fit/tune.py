@@ -9,6 +9,11 @@ the optimiser compares candidates; the *test* set (seed ``seed + 2``, other nois
 is where the default and the chosen follower are compared in the report. Neither
 contains a recorded target, so the result is never judged on the recording's own targets.
 
+**Margin.** The constrained optimum lies on the constraint, where a candidate chosen on
+the tuning targets is as likely as not to break it on others: the search and the choice
+keep to half the margin (:data:`SELECTION_SHARE`) on the tuning targets, the acceptance
+on the test targets to the whole margin.
+
 **Search.** Differential evolution (``scipy.optimize.differential_evolution``,
 seeded, within the bounds of :mod:`pinfollow.fit.space`, the default follower in the
 first population). Each generation is one batch of simulations on the executor: every
@@ -30,6 +35,8 @@ from ..errors import ConfigError, PinfollowError
 from .objective import feasible, mean_metrics, objective_value, std_metrics, tuning_score
 from .space import Space, make_parameter
 
+#: Share of the margin the search and the choice keep to on the tuning targets.
+SELECTION_SHARE = 0.5
 #: Follower types whose intent filter has a rate α.
 ALPHA_TYPES = ("intent-filter", "synergy-only", "nullspace-only")
 
@@ -250,7 +257,10 @@ def _batch(
         failed = [r for r in rows if r["status"] == "error"]
         if failed:
             raise PinfollowError(f"a tuning run failed: {failed[0]['error']}")
-        out.append([{k: v for k, v in r.items() if isinstance(v, float)} for r in rows])
+        point = points[i * len(seeds)]  # the rows hold the overrides, then the metrics
+        out.append(
+            [{k: v for k, v in r.items() if isinstance(v, float) and k not in point} for r in rows]
+        )
     return out
 
 
@@ -294,6 +304,9 @@ def tune(
     from scipy.optimize import differential_evolution
 
     default = {k: v for k, v in ((k, default_value(cfg, k)) for k in space.keys)}
+    # the constrained optimum lies on the constraint: searched and chosen within half the
+    # margin on the tuning targets, it keeps the whole margin on others
+    select = SELECTION_SHARE * margin
     start = np.array([p.to_u(p.start) for p in space.params])
     (default_runs,) = _batch(tune_cfg, base_dir, [{}], tune_seeds, executor)
     d_metrics = mean_metrics(default_runs)
@@ -319,14 +332,14 @@ def tune(
                 new, cands, _batch(tune_cfg, base_dir, cands, tune_seeds, executor), strict=True
             ):
                 m = mean_metrics(runs)
-                score = tuning_score(m, d_metrics, objective, margin)
+                score = tuning_score(m, d_metrics, objective, select)
                 cache[c] = score
                 res.evaluations.append(
                     {
                         "values": vals,
                         "metrics": m,
                         "score": score,
-                        "feasible": feasible(m, d_metrics, margin),
+                        "feasible": feasible(m, d_metrics, select),
                     }
                 )
                 if progress:
