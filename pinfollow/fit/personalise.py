@@ -311,8 +311,12 @@ def fit_person(
         recorded = np.vstack([r.targets()[0] for r in recordings])
         tune_targets = held_out_targets(recorded, held_out, seed + 1)
         test_targets = held_out_targets(recorded, held_out, seed + 2)
+        validate_targets = held_out_targets(recorded, held_out, seed + 3)
         tune_cfg = apply_overrides(
             cfg_p, {"task.targets": tune_targets.tolist(), "simulation.duration": None}
+        )
+        validate_cfg = apply_overrides(
+            cfg_p, {"task.targets": validate_targets.tolist(), "simulation.duration": None}
         )
         test_cfg = apply_overrides(
             cfg_p, {"task.targets": test_targets.tolist(), "simulation.duration": None}
@@ -335,6 +339,7 @@ def fit_person(
             say=console.say,
             bar=console.bar,
             tune_cfg=tune_cfg,
+            validate_cfg=validate_cfg,
             test_cfg=test_cfg,
         )
         seconds["tune"] = time.perf_counter() - t0

@@ -154,6 +154,7 @@ def report_dict(result: FitResult) -> dict[str, Any]:
                 "tuning_targets": tuning.tune_targets,
                 "default_on_tuning_targets": tuning.default_metrics,
                 "candidate": tuning.candidate,
+                "validation": tuning.validation,
             },
             "identification": {
                 "parameters": [

@@ -4,10 +4,13 @@
 targets: uniformly in their bounding box, kept only inside their convex hull (where the
 recorded targets span the task space), at least ``d`` from every recorded target and
 ``2d`` from the previous held-out target, with ``d`` half the median distance from a
-recorded target to its nearest neighbour. The *tuning* set (seed ``seed + 1``) is where
-the optimiser compares candidates; the *test* set (seed ``seed + 2``, other noise seeds)
-is where the default and the chosen follower are compared in the report. Neither
-contains a recorded target, so the result is never judged on the recording's own targets.
+recorded target to its nearest neighbour. Three sets are drawn: the *tuning* set (seed
+``seed + 1``) is where the optimiser compares candidates; the *validation* set (seed
+``seed + 3``) is where the best few of them (:data:`VALIDATED`) are checked, and the
+chosen one is the best of those within the whole margin there; the *test* set (seed
+``seed + 2``, other noise seeds) is where the default and the chosen follower are compared
+in the report. None contains a recorded target, so the result is never judged on the
+recording's own targets.
 
 **Margin.** The constrained optimum lies on the constraint, where a candidate chosen on
 the tuning targets is as likely as not to break it on others: the search and the choice
@@ -35,6 +38,8 @@ from ..errors import ConfigError, PinfollowError
 from .objective import feasible, mean_metrics, objective_value, std_metrics, tuning_score
 from .space import Space, make_parameter
 
+#: How many of the best tuning candidates are checked on the validation targets.
+VALIDATED = 4
 #: Share of the margin the search and the choice keep to on the tuning targets.
 SELECTION_SHARE = 0.5
 #: Follower types whose intent filter has a rate α.
@@ -211,7 +216,8 @@ class Tuning:
         default: Each key's value in the default follower.
         chosen: Each key's value in the personal config (the default's when the best
             candidate was not accepted).
-        candidate: The best candidate of the tuning targets (``None``: none beat the default).
+        candidate: The chosen candidate (``None``: none beat the default).
+        validation: The default and the best tuning candidates on the validation targets.
         evaluations: Every candidate on the tuning targets: ``{"values", "metrics",
             "score", "feasible"}`` (metrics: means over the noise seeds).
         default_metrics: The default follower on the tuning targets.
@@ -228,6 +234,7 @@ class Tuning:
     default: dict[str, float]
     chosen: dict[str, float]
     candidate: dict[str, float] | None = None
+    validation: dict[str, Any] = field(default_factory=dict)
     evaluations: list[dict[str, Any]] = field(default_factory=list)
     default_metrics: dict[str, float] = field(default_factory=dict)
     test: dict[str, dict[str, Any]] = field(default_factory=dict)
@@ -280,6 +287,7 @@ def tune(
     say: Callable[[str], None] = lambda s: None,
     bar: Callable[[int, str], Any] | None = None,
     tune_cfg: Mapping[str, Any],
+    validate_cfg: Mapping[str, Any],
     test_cfg: Mapping[str, Any],
 ) -> Tuning:
     """Step 2 (see the module docstring).
@@ -299,6 +307,7 @@ def tune(
         say: Progress messages.
         bar: Makes a progress bar.
         tune_cfg: ``cfg`` on the tuning targets.
+        validate_cfg: ``cfg`` on the validation targets.
         test_cfg: ``cfg`` on the test targets.
     """
     from scipy.optimize import differential_evolution
@@ -367,16 +376,39 @@ def tune(
         for e in res.evaluations
         if e["feasible"] and objective_value(e["metrics"], objective) < h0 * (1 - 1e-6)
     ]
-    best = min(ok, key=lambda e: objective_value(e["metrics"], objective)) if ok else None
+    ranked = sorted(ok, key=lambda e: objective_value(e["metrics"], objective))[:VALIDATED]
+    best = None
+    passed: list[tuple[float, dict[str, Any]]] = []
+    if ranked:
+        # the best few on the validation targets: a candidate that is good on the tuning
+        # targets only (caught on another target, slow elsewhere) is not chosen
+        runs = _batch(
+            validate_cfg, base_dir, [{}] + [e["values"] for e in ranked], tune_seeds, executor
+        )
+        dv = mean_metrics(runs[0])
+        res.validation = {"default": dv, "candidates": []}
+        for e, r in zip(ranked, runs[1:], strict=True):
+            m = mean_metrics(r)
+            good = feasible(m, dv, margin) and objective_value(m, objective) < objective_value(
+                dv, objective
+            )
+            res.validation["candidates"].append(
+                {"values": e["values"], "metrics": m, "passed": good}
+            )
+            if good:
+                passed.append((objective_value(m, objective), e))
+        best = min(passed, key=lambda x: x[0])[1] if passed else None
     res.chosen = dict(best["values"]) if best else dict(res.default)
     res.candidate = dict(best["values"]) if best else None
     say(
         "tune: "
         + (
-            f"best feasible candidate uses {objective_value(best['metrics'], objective) / h0:.0%} of the "
-            "default's objective on the tuning targets"
+            f"chosen candidate uses {objective_value(best['metrics'], objective) / h0:.0%} of the "
+            f"default's objective on the tuning targets ({len(passed)} of {len(ranked)} "
+            "best candidates passed the validation targets)"
             if best
-            else "no candidate beat the default follower within the margin on the tuning targets"
+            else "no candidate beat the default follower within the margin on the tuning and "
+            "validation targets"
         )
     )
     cands: list[dict[str, float]] = [{}] + ([res.chosen] if best else [])
@@ -386,7 +418,8 @@ def tune(
     dm = res.test["default"]["mean"]
     pm = res.test["chosen"]["mean"] if best else dm
     if not best:
-        res.accepted, res.reason = False, "no candidate beat the default on the tuning targets"
+        res.accepted = False
+        res.reason = "no candidate beat the default on the tuning and validation targets"
     elif not feasible(pm, dm, margin):
         res.accepted = False
         res.reason = (
