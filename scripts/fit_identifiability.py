@@ -109,6 +109,15 @@ def main() -> int:
     print(
         f"\npeak recorded joint speed {peak:.2f} rad/s; max_speed {base.params.max_speed:g} rad/s"
     )
+    with_speed = identification_space(base, {P + "max_speed": (1.0, 9.0)})
+    with open_executor(args.jobs) as ex:
+        res = identify([data["HC"], data["PC"]], base, with_speed, ex, restarts=1)
+    k = P + "max_speed"
+    print(
+        f"with max_speed searched in [1, 9] rad/s (HC + PC): {res.values[k]:.3g} rad/s, "
+        f"standard error {res.std[k]:.3g} (log units); loss {res.nll:.6g} vs {both.nll:.6g} "
+        "without it"
+    )
     return 0
 
 
