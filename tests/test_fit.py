@@ -445,3 +445,15 @@ def test_fit_on_the_3d_human(human_runs: Path, tmp_path: Path) -> None:
     personal = read_yaml(out / "personal.yaml")
     assert personal["leader"]["type"] == "simulated-human"
     assert main(["check", str(out / "personal.yaml")]) == 0
+
+
+def test_held_out_targets_in_a_small_3d_region() -> None:
+    """Four targets span a thin tetrahedron: the sets are still placed, off the recorded ones."""
+    rec = np.array(HUMAN_TARGETS)
+    d = np.linalg.norm(rec[:, None] - rec[None], axis=2)
+    np.fill_diagonal(d, np.inf)
+    sep = 0.5 * np.median(d.min(axis=1))
+    for seed in (1, 2, 3):
+        a = held_out_targets(rec, 2, seed)
+        assert a.shape == (2, 3)
+        assert np.min(np.linalg.norm(a[:, None] - rec[None], axis=2)) >= sep

@@ -3,8 +3,9 @@
 **Held-out targets.** Two sets are drawn, seeded, in the workspace region of the recorded
 targets: uniformly in their bounding box, kept only inside their convex hull (where the
 recorded targets span the task space), at least ``d`` from every recorded target and
-``2d`` from the previous held-out target, with ``d`` half the median distance from a
-recorded target to its nearest neighbour. Three sets are drawn: the *tuning* set (seed
+``2d`` from the previous held-out target (``d``, then any distance, where the region is
+too small for that), with ``d`` half the median distance from a recorded target to its
+nearest neighbour. Three sets are drawn: the *tuning* set (seed
 ``seed + 1``) is where the optimiser compares candidates; the *validation* set (seed
 ``seed + 3``) is where the best few of them (:data:`VALIDATED`) are checked, and the
 chosen one is the best of those within the whole margin there; the *test* set (seed
@@ -74,18 +75,20 @@ def held_out_targets(recorded: np.ndarray, n: int, seed: int) -> np.ndarray:
         spread = np.arange(lo.size)
     rng = np.random.default_rng(seed)
     out: list[np.ndarray] = []
-    for _ in range(20000):
-        if len(out) == n:
-            break
-        p = lo.copy()
-        p[spread] = lo[spread] + (hi[spread] - lo[spread]) * rng.random(spread.size)
-        if hull is not None and hull.find_simplex(p[spread][None])[0] < 0:
-            continue
-        if np.min(np.linalg.norm(recorded - p, axis=1)) < sep:
-            continue
-        if out and np.linalg.norm(out[-1] - p) < 2 * sep:
-            continue
-        out.append(p)
+    # a small region may not hold targets 2d apart in sequence: d, then any distance
+    for step in (2 * sep, sep, 0.0):
+        for _ in range(10000):
+            if len(out) == n:
+                break
+            p = lo.copy()
+            p[spread] = lo[spread] + (hi[spread] - lo[spread]) * rng.random(spread.size)
+            if hull is not None and hull.find_simplex(p[spread][None])[0] < 0:
+                continue
+            if np.min(np.linalg.norm(recorded - p, axis=1)) < sep:
+                continue
+            if out and np.linalg.norm(out[-1] - p) < max(step, 1e-9):
+                continue
+            out.append(p)
     if len(out) < n:
         raise PinfollowError(
             f"could place only {len(out)} of {n} held-out targets {sep:.3g} m away from the "
