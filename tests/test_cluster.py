@@ -11,6 +11,7 @@ command run locally with ``--jobs 2``.
 from __future__ import annotations
 
 import csv
+import json
 import os
 import shutil
 import signal
@@ -228,3 +229,40 @@ def test_without_dask_the_scheduler_option_is_exit_2(tmp_path, monkeypatch, caps
             "tcp://127.0.0.1:1", "--out", str(tmp_path / "o")]  # fmt: skip
     assert main(args) == 2
     assert "pip install 'pinfollow[cluster]'" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_a_fit_on_the_cluster_is_the_local_fit(cluster, tmp_path):
+    """``pinfollow fit --scheduler``: the same person, the same follower, the same report
+    (slow: about 20 s; the fit's batches go through the same executor and tasks)."""
+    pytest.importorskip("scipy")
+    from test_fit import TARGETS, _participant_flags
+
+    folder = tmp_path / "person"
+    folder.mkdir()
+    shutil.copy(URDF / "sagittal_arm.urdf", folder / "arm.urdf")
+    cfg = yaml.safe_load((CONFIGS / "experiment_3link.yaml").read_text())
+    cfg["model"]["urdf"] = "arm.urdf"
+    cfg["task"].update(targets=TARGETS, target_duration=3.0)
+    cfg["fit"] = {"bounds": {"leader.participant.delay": [0.1, 0.32]}}
+    config = folder / "config.yaml"
+    config.write_text(yaml.safe_dump(cfg, sort_keys=False))
+    for name, ftype in (("hc", "centralized"), ("pc", "intent-filter")):
+        args = ["run", str(config), "--out", str(folder / name), "--no-plot",
+                "--set", f"follower.type={ftype}", *_participant_flags()]  # fmt: skip
+        assert main(args) == 0
+    small = ["--held-out", "3", "--generations", "1", "--population", "4", "--restarts", "0",
+             "--tune-seeds", "1", "--test-seeds", "1", "--no-progress"]  # fmt: skip
+    fit = ["fit", str(config), str(folder / "hc"), str(folder / "pc"), *small]
+    remote = cli(*fit, "--scheduler", cluster.address, "--out", str(tmp_path / "remote"))
+    assert remote.returncode == 0, remote.stderr
+    assert f"on {cluster.address}" in remote.stdout
+    assert main([*fit, "--jobs", "2", "--out", str(tmp_path / "local")]) == 0
+    reports = [
+        json.loads((tmp_path / side / "report.json").read_text()) for side in ("local", "remote")
+    ]
+    for report in reports:
+        report.pop("seconds", None)
+    assert reports[0] == reports[1]
+    personal = [(tmp_path / side / "personal.yaml").read_bytes() for side in ("local", "remote")]
+    assert personal[0] == personal[1]

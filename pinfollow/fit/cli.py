@@ -7,6 +7,7 @@ import os
 from pathlib import Path
 
 from ..errors import ConfigError
+from ..executors import add_scheduler_options
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -67,6 +68,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument(
         "--test-seeds", type=int, default=3, help="noise seeds on the test targets (default 3)"
     )
+    add_scheduler_options(p)
     p.add_argument("--no-progress", action="store_true", help="no progress on stderr")
     p.add_argument(
         "--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks of errors"
@@ -104,12 +106,15 @@ def cmd_fit(args: argparse.Namespace) -> int:
         tune_seeds=args.tune_seeds,
         test_seeds=args.test_seeds,
         progress=not args.no_progress,
+        scheduler=args.scheduler,
+        cluster_timeout=args.cluster_timeout,
     )
     written = write_outputs(result, out)
     ident, tuning = result.identification, result.tuning
     print(
         f"{args.config}: fitted {len(result.recordings)} recording(s) in "
-        f"{result.seconds['total']:.1f} s with {args.jobs} job(s)"
+        f"{result.seconds['total']:.1f} s "
+        + (f"on {args.scheduler}" if args.scheduler else f"with {args.jobs} job(s)")
     )
     print("participant (95 % interval):")
     ci = {}

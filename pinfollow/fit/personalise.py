@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import copy
+import functools
 import math
 import os
 import sys
@@ -20,6 +21,10 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError, PinfollowError, suggest
+from ..executors import DEFAULT_CLUSTER_TIMEOUT
+from ..runinputs import pack
+from ..sweep.execute import RunSpec
+from ..sweep.execute import warm_up as warm_up_run
 from .executor import open_executor
 from .identify import (
     Base,
@@ -187,6 +192,8 @@ def fit_person(
     generations: int = 8,
     population: int = 10,
     progress: bool | Any = True,
+    scheduler: str | None = None,
+    cluster_timeout: float = DEFAULT_CLUSTER_TIMEOUT,
 ) -> FitResult:
     """Identify the participant from ``run_dirs``, then tune the follower for it.
 
@@ -210,6 +217,9 @@ def fit_person(
         generations: Generations of the tuning's differential evolution.
         population: Candidates per generation (about).
         progress: Progress on stderr (or a stream, or ``False``).
+        scheduler: Address of a Dask scheduler: the batches run on its workers, which need
+            none of this machine's files (docs/cluster.md).
+        cluster_timeout: Seconds to wait for the scheduler and its workers [s].
 
     Raises:
         RecordingError: A bad recording, or HC or PC missing.
@@ -263,15 +273,13 @@ def fit_person(
         + ", ".join(f"{r.condition} {r.duration:g} s" for r in recordings)
     )
 
-    def warm_up() -> None:  # compiled kernels loaded before the pool forks its workers
-        from ..config import build_scenario
-        from ..loop import simulate
+    # the compiled kernels loaded before a pool forks its workers, or on each cluster worker
+    carry = scheduler is not None
+    warm_up = functools.partial(
+        warm_up_run, RunSpec(pack(recordings[0].config, base_dir, carry=carry))
+    )
 
-        sc = build_scenario(recordings[0].config, base_dir=base_dir)
-        sc.duration = sc.dt
-        simulate(sc)
-
-    with open_executor(jobs, warm_up) as executor:
+    with open_executor(jobs, warm_up, scheduler=scheduler, timeout=cluster_timeout) as executor:
         t0 = time.perf_counter()
         data = [policy_data(r, base_dir) for r in recordings]
         ident = identify(
@@ -293,7 +301,7 @@ def fit_person(
             )
         )
         t0 = time.perf_counter()
-        free_runs = _free_runs(recordings, participant, base_dir, executor, seed)
+        free_runs = _free_runs(recordings, participant, base_dir, executor, seed, carry)
         seconds["check"] = time.perf_counter() - t0
         console.say(
             "check: fitted vs recorded joints, mean |q - q_rec| "
@@ -341,6 +349,7 @@ def fit_person(
             tune_cfg=tune_cfg,
             validate_cfg=validate_cfg,
             test_cfg=test_cfg,
+            carry_inputs=carry,
         )
         seconds["tune"] = time.perf_counter() - t0
         tuning.tune_targets, tuning.test_targets = tune_targets, test_targets
@@ -393,8 +402,12 @@ def _free_runs(
     base_dir: str,
     executor: Any,
     seed: int,
+    carry: bool = False,
 ) -> list[dict[str, Any]]:
-    """The fitted participant run under each recording's condition, targets and start."""
+    """The fitted participant run under each recording's condition, targets and start.
+
+    With ``carry`` each run carries the files it reads (for a cluster's workers).
+    """
     from ..config import build_scenario
 
     runs: list[Simulation] = []
@@ -419,11 +432,11 @@ def _free_runs(
             "simulation.duration": rec.duration,
             "simulation.initial": initial,
         }
+        inputs = pack(rec.config, base_dir, carry=carry).inputs
         for s in (0, 1):
             p = {**participant, "seed": seed * 1000 + 201 + 2 * i + s}
-            runs.append(
-                Simulation(rec.config, base_dir, {**over, "leader.participant": p}, f"{i}:{s}")
-            )
+            over_p = {**over, "leader.participant": p}
+            runs.append(Simulation(rec.config, base_dir, over_p, f"{i}:{s}", inputs))
         meta.append((rec, names, cols))
     results = {r["label"]: r for r in executor.map(simulate_run, runs)}
     out = []

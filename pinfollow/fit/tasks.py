@@ -8,10 +8,12 @@ mapping and the folder its model path resolves from, and returns everything by v
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
+from ..runinputs import RunConfig, RunInputs
 
 
 @dataclass(frozen=True)
@@ -23,12 +25,15 @@ class Simulation:
         base_dir: Where its relative paths resolve.
         overrides: Dotted-key overrides of this run.
         label: What the run is (kept in the result).
+        inputs: The files the config reads (their bytes when the run goes to a cluster;
+            empty: read where they are, unchecked).
     """
 
     config: dict[str, Any]
     base_dir: str
     overrides: dict[str, Any]
     label: str = ""
+    inputs: RunInputs = field(default_factory=RunInputs)
 
 
 def simulate_run(run: Simulation) -> dict[str, Any]:
@@ -40,6 +45,7 @@ def simulate_run(run: Simulation) -> dict[str, Any]:
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PinfollowWarning)
-        scenario = build_scenario(apply_overrides(run.config, run.overrides), base_dir=run.base_dir)
+        cfg, base = RunConfig(run.config, run.base_dir, run.inputs).open()
+        scenario = build_scenario(apply_overrides(cfg, run.overrides), base_dir=base)
     traj = simulate(scenario)
     return {"label": run.label, "q": np.array(traj.q), "metrics": traj.metrics()}

@@ -270,14 +270,16 @@ def _batch(
     candidates: Sequence[Mapping[str, float]],
     seeds: Sequence[int],
     executor: cf.Executor,
+    carry_inputs: bool = False,
 ) -> list[list[dict[str, float]]]:
     """Metrics of every candidate under every noise seed (one batch on the executor)."""
     from ..sweep import run_points
 
     points = [{**c, "leader.participant.seed": int(s)} for c in candidates for s in seeds]
     result = run_points(
-        cfg, points, executor=executor, base_dir=base_dir, progress=False, validate=False
-    )
+        cfg, points, executor=executor, base_dir=base_dir, progress=False, validate=False,
+        carry_inputs=carry_inputs,
+    )  # fmt: skip
     out = []
     for i in range(len(candidates)):
         rows = result.rows[i * len(seeds) : (i + 1) * len(seeds)]
@@ -309,6 +311,7 @@ def tune(
     tune_cfg: Mapping[str, Any],
     validate_cfg: Mapping[str, Any],
     test_cfg: Mapping[str, Any],
+    carry_inputs: bool = False,
 ) -> Tuning:
     """Step 2 (see the module docstring).
 
@@ -329,6 +332,7 @@ def tune(
         tune_cfg: ``cfg`` on the tuning targets.
         validate_cfg: ``cfg`` on the validation targets.
         test_cfg: ``cfg`` on the test targets.
+        carry_inputs: Each simulation carries the files it reads (for a cluster's workers).
     """
     from scipy.optimize import differential_evolution
 
@@ -337,7 +341,7 @@ def tune(
     # margin on the tuning targets, it keeps the whole margin on others
     select = SELECTION_SHARE * margin
     start = np.array([p.to_u(p.start) for p in space.params])
-    (default_runs,) = _batch(tune_cfg, base_dir, [{}], tune_seeds, executor)
+    (default_runs,) = _batch(tune_cfg, base_dir, [{}], tune_seeds, executor, carry_inputs)
     d_metrics = mean_metrics(default_runs)
     res = Tuning(space, {k: float(v) for k, v in default.items() if v is not None}, {})
     res.default_metrics = d_metrics
@@ -358,7 +362,10 @@ def tune(
         if new:
             cands = [space.values(c) for c in new]
             for c, vals, runs in zip(
-                new, cands, _batch(tune_cfg, base_dir, cands, tune_seeds, executor), strict=True
+                new,
+                cands,
+                _batch(tune_cfg, base_dir, cands, tune_seeds, executor, carry_inputs),
+                strict=True,
             ):
                 m = mean_metrics(runs)
                 score = tuning_score(m, d_metrics, objective, select)
@@ -403,8 +410,9 @@ def tune(
         # the best few on the validation targets: a candidate that is good on the tuning
         # targets only (caught on another target, slow elsewhere) is not chosen
         runs = _batch(
-            validate_cfg, base_dir, [{}] + [e["values"] for e in ranked], tune_seeds, executor
-        )
+            validate_cfg, base_dir, [{}] + [e["values"] for e in ranked], tune_seeds, executor,
+            carry_inputs,
+        )  # fmt: skip
         dv = mean_metrics(runs[0])
         res.validation = {"default": dv, "candidates": []}
         for e, r in zip(ranked, runs[1:], strict=True):
@@ -432,7 +440,7 @@ def tune(
         )
     )
     cands: list[dict[str, float]] = [{}] + ([res.chosen] if best else [])
-    runs = _batch(test_cfg, base_dir, cands, test_seeds, executor)
+    runs = _batch(test_cfg, base_dir, cands, test_seeds, executor, carry_inputs)
     for name, r in zip(("default", "chosen"), runs, strict=False):
         res.test[name] = {"mean": mean_metrics(r), "std": std_metrics(r), "runs": r}
     dm = res.test["default"]["mean"]
