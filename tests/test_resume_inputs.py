@@ -10,6 +10,7 @@ model computed from scratch.
 from __future__ import annotations
 
 import shutil
+import sys
 from pathlib import Path
 
 import pytest
@@ -95,7 +96,13 @@ def test_an_edited_recording_is_run_again(tmp_path):
     assert again.rows[0]["mean_abs_qdot.hip"] != first.rows[0]["mean_abs_qdot.hip"]
 
 
-def test_an_edited_helper_module_of_a_user_follower_is_run_again(tmp_path):
+def test_an_edited_helper_module_of_a_user_follower_is_run_again(tmp_path, monkeypatch):
+    # this process may hold another test's study of the same module names (imported, and
+    # its folder on sys.path): this test's study must be the one imported
+    for name in ("coupled", "law"):
+        monkeypatch.delitem(sys.modules, name, raising=False)
+    others = [p for p in sys.path if p and Path(p).resolve().is_relative_to(tmp_path.parent)]
+    monkeypatch.setattr(sys, "path", [p for p in sys.path if p not in others])
     folder = tmp_path / "study"
     folder.mkdir()
     data = Path(__file__).resolve().parent / "data" / "cluster_study"
