@@ -371,8 +371,11 @@ def _write_once(path: Path, data: bytes) -> None:
 
 
 def _set_key(cfg: dict[str, Any], key: KeyPath, value: Any) -> None:
+    """Set ``cfg[a][b]... = value``; a missing section (a default path parameter's) is made."""
     node: Any = cfg
     for part in key[:-1]:
+        if isinstance(part, str) and node.get(part) is None:
+            node[part] = {}
         node = node[part]
     node[key[-1]] = value
 

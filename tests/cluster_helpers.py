@@ -69,6 +69,13 @@ class Cluster:
             [sys.executable, "-c", code], capture_output=True, text=True, timeout=timeout
         )
 
+    def kill_workers(self) -> None:
+        """SIGKILL every worker and its nanny (their process groups); the scheduler stays."""
+        for proc in self.processes[1:]:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait(timeout=60)
+
     def stop(self) -> None:
         """End every process of the cluster (their process groups), then remove the folder."""
         for proc in reversed(self.processes):

@@ -266,3 +266,32 @@ def test_a_fit_on_the_cluster_is_the_local_fit(cluster, tmp_path):
     assert reports[0] == reports[1]
     personal = [(tmp_path / side / "personal.yaml").read_bytes() for side in ("local", "remote")]
     assert personal[0] == personal[1]
+
+
+def test_when_every_worker_is_gone_the_runs_fail_after_the_timeout(cluster, tmp_path):
+    """The last test of the module: it kills the cluster's workers (and their nannies).
+
+    With no worker left, the pending runs fail after ``--cluster-timeout`` with the reason
+    in results.csv instead of waiting for ever; the finished ones are kept."""
+    config = study(tmp_path / "study")
+    out = tmp_path / "out"
+    values = ",".join(str(0.1 * i) for i in range(1, 9))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pinfollow", "sweep", str(config), "--grid",
+         f"follower.coupling={values}", "--set", "simulation.duration=60",
+         "--scheduler", cluster.address, "--cluster-timeout", "2", "--out", str(out),
+         "--no-progress"],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 120
+    while not list((out / "runs").glob("*/metrics.json")) and time.monotonic() < deadline:
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.1)
+    cluster.kill_workers()
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1, err
+    results = rows(out / "results.csv")
+    assert len(results) == 8
+    failed = [r for r in results if r["status"] == "error"]
+    assert failed and all("no worker was connected to the scheduler" in r["error"] for r in failed)
+    assert len(results) - len(failed) == len(list((out / "runs").glob("*/metrics.json")))

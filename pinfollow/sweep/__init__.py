@@ -1,17 +1,20 @@
 """Parameter sweeps: a Cartesian grid of config overrides, run on any Executor, resumable.
 
 A grid is ``{dotted key: [values]}`` (the keys of ``--set``); each point of the product
-is one run. A run is named by a hash of the config and its overrides and writes
-``OUT/runs/<hash>/metrics.json`` atomically when it finishes, so a rerun skips what is
-done. ``OUT/results.csv`` has one row per point: the overrides, then every metric.
+is one run. A run is named by a hash of its config, its overrides, the bytes of every
+file it reads and the code that computes it (:func:`run_id`); this process writes
+``OUT/runs/<name>/metrics.json`` when the run finishes, so a rerun skips what is done.
+``OUT/results.csv`` has one row per point: the overrides, then every metric.
 
-Runs go to any :class:`concurrent.futures.Executor` (a process pool by default, so a
-Dask ``Client.get_executor()`` works unchanged); with one job and no executor they run
-in this process. Against a reference run (e.g. the centralized solution) each row also
-gets ``joint_error``, ``task_error`` and ``nullspace_error`` (figs. 2–3).
+Runs go to local processes (``jobs``), a Dask cluster (``scheduler``: docs/cluster.md),
+or any :class:`concurrent.futures.Executor`; each run is a self-contained task
+(:class:`RunSpec`) returning its results by value (:class:`RunOutput`). Against a
+reference run (e.g. the centralized solution) each row also gets ``joint_error``,
+``task_error`` and ``nullspace_error`` (figs. 2–3).
 """
 
 from .execute import (
+    RunOutput,
     RunSpec,
     SweepResult,
     read_config_source,
@@ -31,6 +34,7 @@ from .results import write_results
 __all__ = [
     "Grid",
     "Progress",
+    "RunOutput",
     "RunSpec",
     "SweepResult",
     "code_fingerprint",
