@@ -163,3 +163,35 @@ def test_an_interrupted_sweep_writes_the_results_of_what_finished(tmp_path, caps
     )
     again = run_sweep(config, grid, out=tmp_path, fixed=fixed, progress=False)
     assert (again.ran, again.skipped) == (2, 2)
+
+
+def test_every_output_of_a_sweep_on_a_full_disk_is_a_clear_error_and_no_temporary(
+    small_disk, tmp_path
+):
+    """Records, results.csv, sweep.png and fig5.png all go through the atomic writer."""
+    from pinfollow.errors import OutputError
+    from pinfollow.experiment import plot_fig5, run_experiment
+    from pinfollow.sweep import plot_sweep
+
+    grid = {"follower.alpha": [5, 10]}
+    fixed = {"simulation.duration": 0.3}
+    done = run_sweep(CONFIGS / "paper_1d.yaml", grid, fixed=fixed, progress=False)
+    exp = run_experiment(CONFIGS / "experiment_3link.yaml", participants=1, progress=False,
+                         overrides={"simulation.duration": 0.5})  # fmt: skip
+    with open(small_disk / "filler", "wb", buffering=0) as fh:
+        try:
+            while True:
+                fh.write(b"\0" * 4096)
+        except OSError:
+            pass
+    with pytest.raises(
+        OutputError, match=r"runs/\w+/overrides\.json: cannot be written: No space left"
+    ):
+        run_sweep(CONFIGS / "paper_1d.yaml", grid, fixed=fixed, out=small_disk / "s",
+                  progress=False)  # fmt: skip
+    with pytest.raises(OutputError, match=r"sweep\.png: cannot be written"):
+        plot_sweep(done, small_disk / "sweep.png", "distance_error")
+    with pytest.raises(OutputError, match=r"fig5\.png: cannot be written"):
+        plot_fig5(exp, small_disk / "fig5.png")
+    left = [p for p in small_disk.rglob("*") if p.is_file() and p.name != "filler"]
+    assert left == []
