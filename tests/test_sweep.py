@@ -183,3 +183,18 @@ def test_run_id_changes_with_the_code(monkeypatch):
     before = sweep.run_id(cfg, point)
     monkeypatch.setattr(environment, "code_fingerprint", lambda: "another version")
     assert sweep.run_id(cfg, point) != before
+
+
+def test_trajectories_come_back_by_value_and_the_caller_writes_them(tmp_path):
+    """keep_trajectories: each worker returns its trajectory; this process writes the CSV."""
+    import pinfollow as pf
+
+    res = run_sweep(CONFIG, {"follower.alpha": [5, 10]}, jobs=2, out=tmp_path, fixed=SHORT,
+                    keep_trajectories=True, progress=False)  # fmt: skip
+    for row in res.rows:
+        written = (tmp_path / "runs" / row["run"] / "trajectory.csv").read_bytes()
+        traj = pf.simulate(
+            pf.load_config(CONFIG, {**SHORT, "follower.alpha": row["follower.alpha"]})
+        )
+        traj.write_csv(tmp_path / "here.csv")
+        assert written == (tmp_path / "here.csv").read_bytes()
