@@ -161,7 +161,7 @@ def test_ctrl_c_cancels_the_cluster_s_pending_tasks(cluster, tmp_path):
     values = ",".join(str(0.1 * i) for i in range(1, 13))
     proc = subprocess.Popen(
         [sys.executable, "-m", "pinfollow", "sweep", str(config), "--grid",
-         f"follower.coupling={values}", "--set", "simulation.duration=60",
+         f"follower.coupling={values}", "--set", "simulation.duration=600",
          "--scheduler", cluster.address, "--out", str(out), "--no-progress"],
         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         start_new_session=True,
@@ -278,7 +278,7 @@ def test_when_every_worker_is_gone_the_runs_fail_after_the_timeout(cluster, tmp_
     values = ",".join(str(0.1 * i) for i in range(1, 9))
     proc = subprocess.Popen(
         [sys.executable, "-m", "pinfollow", "sweep", str(config), "--grid",
-         f"follower.coupling={values}", "--set", "simulation.duration=60",
+         f"follower.coupling={values}", "--set", "simulation.duration=600",
          "--scheduler", cluster.address, "--cluster-timeout", "2", "--out", str(out),
          "--no-progress"],
         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
