@@ -23,8 +23,13 @@ class Coupled(pf.Follower):
 
     parameters = (
         pf.Parameter("coupling", "number", "c [1].", default=1.0),
-        pf.Parameter("die", "choice", "never, once or always.", default="never",
-                     choices=("never", "once", "always")),
+        pf.Parameter(
+            "die",
+            "choice",
+            "never, once or always.",
+            default="never",
+            choices=("never", "once", "always"),
+        ),
         pf.Parameter("log", "string", "The file each kill is written to first.", default=""),
     )
     uses_qdot = True
