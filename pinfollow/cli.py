@@ -14,6 +14,7 @@ import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
+from .bridge import cli as bridge_cli
 from .errors import PinfollowError
 from .files import write_json, write_text
 
@@ -69,6 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(view)
     _add_sweep(sub)
     _add_experiment(sub)
+    bridge_cli.add_parser(sub)
     return parser
 
 
@@ -361,6 +363,7 @@ COMMANDS = {
     "view": cmd_view,
     "sweep": cmd_sweep,
     "experiment": cmd_experiment,
+    **bridge_cli.COMMANDS,
 }
 
 
