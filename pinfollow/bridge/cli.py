@@ -106,7 +106,9 @@ def _serve_end(args: argparse.Namespace) -> Any:
 def cmd_serve(args: argparse.Namespace) -> int:
     """``pinfollow serve``: follow the measurements of one device after another."""
     from .serve import Server, install_stop_handlers
+    from .timing import real_time_process
 
+    real_time_process()
     server = Server(
         args.config,
         args.overrides,
@@ -135,7 +137,9 @@ def cmd_device(args: argparse.Namespace) -> int:
     from .config import check_rate, layout_of, load_bridge_scenario
     from .device import Device
     from .serve import install_stop_handlers
+    from .timing import real_time_process
 
+    real_time_process()
     rate = None if args.rate is None else check_rate(args.rate)
     if args.timeout is not None and not args.timeout > 0:
         raise ConfigError(

@@ -107,6 +107,18 @@ class RateMeter:
         return {"first_hz": first, "last_hz": last, "relative": (last - first) / first}
 
 
+#: The interpreter's thread switch interval in the bridge's processes [s]: the log writer
+#: thread gives the GIL back to the control loop within this (Python's default is 5 ms).
+SWITCH_INTERVAL = 1e-4
+
+
+def real_time_process() -> None:
+    """Let the control loop take the GIL back from other threads within 0.1 ms."""
+    import sys
+
+    sys.setswitchinterval(SWITCH_INTERVAL)
+
+
 class Ticker:
     """Deadlines ``t₀ + k·period`` on the monotonic clock, kept by sleeping then spinning.
 
