@@ -210,7 +210,15 @@ def minimum_jerk(s: float) -> tuple[float, float]:
 
 
 class _DelayLine:
-    """Samples of (t, value); ``at(t)`` is the latest sample taken at or before ``t``."""
+    """Samples of (t, value); ``at(t)`` is the latest sample taken at or before ``t``.
+
+    Queries come in non-decreasing ``t`` (the loop's time minus a fixed delay), so the
+    samples before the one last returned are never needed again: they are dropped, in
+    blocks, and a run of any length keeps only about a delay's worth of samples.
+    """
+
+    #: Dropped samples are removed once this many have accumulated (amortised cost).
+    PRUNE = 1024
 
     def __init__(self) -> None:
         self.times: list[float] = []
@@ -226,6 +234,10 @@ class _DelayLine:
 
     def at(self, t: float) -> np.ndarray:
         i = bisect.bisect_right(self.times, t + 1e-9) - 1
+        if i >= self.PRUNE:  # later queries are at t or after: nothing before i is asked
+            del self.times[:i]
+            del self.values[:i]
+            i = 0
         return self.values[max(i, 0)]
 
 

@@ -347,3 +347,44 @@ def test_hostile_datagrams_are_counted_and_harmless(tmp_path):
     assert rss_after - rss_before < 20_000  # [kB]: a flood does not grow serve's memory
     assert st["received"] == 3 + 3 + 2  # three good, NaN, duplicate, old, the last two
     assert st["guard_stops"] == 1
+
+
+def test_sigterm_and_ctrl_c_end_both_sides_with_their_files(tmp_path):
+    link = Link("udp")
+    serve = start_serve(link, tmp_path / "serve")
+    device = start_device(link, tmp_path / "device", "--duration", "60")
+    wait_connected(device)
+    time.sleep(0.5)
+    device.send_signal(signal.SIGTERM)
+    code, out, err = finish(device)
+    assert code == 0, err
+    t = check_device_counts(tmp_path / "device")
+    assert 0 < t["ticks"] < 60 * 100
+    serve.send_signal(signal.SIGINT)  # Ctrl-C
+    s_code, s_out, s_err = finish(serve)
+    assert s_code == 0, s_err
+    for run in (tmp_path / "device", tmp_path / "serve"):
+        assert {f.name for f in run.iterdir()} == {
+            "trajectory.csv", "metrics.json", "timing.json", "config.yaml"
+        }  # fmt: skip
+    assert timing(tmp_path / "serve")["sessions"] == 1
+
+
+def test_bad_arguments_exit_2_with_a_message(tmp_path):
+    def run(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run(
+            [sys.executable, "-m", "pinfollow", *args], capture_output=True, text=True, env=_env()
+        )
+
+    for args, needle in [
+        (["device", str(EXPERIMENT), "--rate", "0"], "--rate"),
+        (["device", str(EXPERIMENT), "--connect", "nowhere"], "HOST:PORT"),
+        (["serve", str(EXPERIMENT), "--bind", "127.0.0.1:99999"], "port"),
+        (["serve", str(EXPERIMENT), "--watchdog", "-1"], "--watchdog"),
+        (["serve", str(EXPERIMENT), "--set", "follower.type=centralized"], "follower.type"),
+        (["device", str(EXPERIMENT), "--connect", "127.0.0.1:9", "--connect-timeout", "0.3",
+          "--out", str(tmp_path / "d")], "no answer from serve"),
+    ]:  # fmt: skip
+        res = run(*args)
+        assert res.returncode == 2, (args, res.stderr)
+        assert needle in res.stderr and "Traceback" not in res.stderr, res.stderr

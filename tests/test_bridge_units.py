@@ -206,3 +206,30 @@ def test_bridge_refuses_what_a_device_cannot_run(tmp_path):
         load_bridge_scenario(PAPER_3LINK, ["guard.enabled=false"])
     scenario = load_bridge_scenario(PAPER_3LINK, [], rate_hz=1000.0)
     assert scenario.dt == 0.001 and math.isclose(scenario.duration, 80.0)
+
+
+def test_a_simulated_participant_keeps_a_bounded_memory_of_what_it_saw():
+    """Its delay line drops samples no later query can ask for: same commands, bounded size."""
+    from pinfollow.human import _DelayLine
+
+    scenario = pf.load_config(EXPERIMENT, {"simulation.dt": 0.001})
+    plant = Plant(scenario)
+    leader = scenario.leader
+    n = 5000  # 5 s at 1 kHz
+    commands = []
+    for _ in range(n):
+        plant.lead()
+        commands.append(plant.qdot.copy())
+        plant.follow(np.zeros(1), np.zeros(2))
+    assert len(leader._x.times) <= _DelayLine.PRUNE + round(0.15 / 0.001) + 1
+    # the same run with nothing dropped
+    _DelayLine.PRUNE = 10**9
+    try:
+        plant.reset()
+        for k in range(n):
+            plant.lead()
+            np.testing.assert_array_equal(plant.qdot, commands[k])
+            plant.follow(np.zeros(1), np.zeros(2))
+    finally:
+        _DelayLine.PRUNE = 1024
+    assert len(leader._x.times) == n

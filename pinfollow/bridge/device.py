@@ -33,7 +33,7 @@ from . import protocol as p
 from .config import layout_of
 from .log import TrajectoryLog, finalize_run
 from .metrics import StreamMetrics
-from .timing import LatencyHistogram, RateMeter, Ticker
+from .timing import LatencyHistogram, RateMeter, Ticker, peak_rss_mb
 from .transport import DeviceEnd
 
 #: Seconds between two HELLOs while serve does not answer.
@@ -377,4 +377,5 @@ class Device:
             "rate_drift": drift,
             "reconnects": self.reconnects,
             "serve_byes": self.serve_byes,
+            "peak_rss_mb": peak_rss_mb(),
         }

@@ -43,7 +43,7 @@ from .config import Controller, check_rate, controller_of, layout_of, load_bridg
 from .defaults import DEFAULT_WATCHDOG
 from .log import TrajectoryLog, finalize_run
 from .metrics import StreamMetrics
-from .timing import LatencyHistogram, RateMeter
+from .timing import LatencyHistogram, RateMeter, peak_rss_mb
 from .transport import Peer, ServeEnd
 
 #: At most one REJECT per this interval [s] (no amplification of a flood).
@@ -560,6 +560,7 @@ class Server:
             "hellos_refused": dict(sorted(c.hellos_refused.items())),
             "guard": guard,
             "watchdog_s": self.watchdog,
+            "peak_rss_mb": peak_rss_mb(),
         }
 
 

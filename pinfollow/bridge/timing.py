@@ -119,6 +119,13 @@ def real_time_process() -> None:
     sys.setswitchinterval(SWITCH_INTERVAL)
 
 
+def peak_rss_mb() -> float:
+    """This process's peak resident memory so far [MB] (``getrusage``; Linux: kB units)."""
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 class Ticker:
     """Deadlines ``t₀ + k·period`` on the monotonic clock, kept by sleeping then spinning.
 

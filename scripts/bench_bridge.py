@@ -1,0 +1,280 @@
+"""Benchmark of the device bridge: timing at 1 kHz over UDP and LSL, memory, and metrics.
+
+    python scripts/bench_bridge.py                    # 60 s at 1 kHz, then LSL and the configs
+    python scripts/bench_bridge.py --duration 600     # the 10-minute drift run
+    python scripts/bench_bridge.py --duration 3600 --only udp   # an hour: serve's memory
+
+Every measurement runs ``pinfollow serve`` and ``pinfollow device`` as two processes on
+127.0.0.1 and reads their timing.json. The baseline, measured in the same run, is a
+plain UDP echo between two Python processes at the same rate and datagram sizes: the
+bridge's latency is printed as a ratio to it.
+
+1. UDP at ``--rate`` (1 kHz) for ``--duration`` s with configs/experiment_3link.yaml:
+   ticks answered in time, latency percentiles, the achieved rate and its drift (first
+   vs last tenth of the run), serve's resident memory over the run and its peak.
+2. The same over LSL (at most 60 s unless ``--lsl-duration``).
+3. configs/experiment_3link.yaml (50 Hz) and configs/human_prosthetic_elbow.yaml
+   (100 Hz), whole schedule: targets reached, and every metric of the device's log beside
+   ``pinfollow run`` of the same config (must be within 10 %).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+EXPERIMENT = REPO / "configs" / "experiment_3link.yaml"
+HUMAN = REPO / "configs" / "human_prosthetic_elbow.yaml"
+ENV = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+
+
+def rss_mb(pid: int) -> float:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return math.nan
+
+
+def pair(
+    config: Path, out: Path, transport: str, rate: float | None, duration: float | None
+) -> tuple[dict, dict, list[tuple[float, float]]]:
+    """Run serve and device; returns both timing.json and serve's RSS samples (t, MB)."""
+    if transport == "udp":
+        s_args, d_args = ["--bind", "127.0.0.1:0"], None
+    else:
+        name = f"pfbench-{uuid.uuid4().hex[:8]}"
+        s_args = d_args = ["--transport", "lsl", "--lsl-name", name]
+    cmd = [sys.executable, "-m", "pinfollow", "serve", str(config), *s_args]
+    serve = subprocess.Popen(
+        [*cmd, "--out", str(out / "serve"), "--quiet"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
+    )  # fmt: skip
+    line = serve.stdout.readline()
+    if not line.startswith("serve: listening"):
+        raise SystemExit(f"serve did not start: {line}{serve.stderr.read()}")
+    if d_args is None:
+        d_args = ["--connect", line.split()[4]]
+    extra = [] if rate is None else ["--rate", str(rate)]
+    extra += [] if duration is None else ["--duration", str(duration)]
+    samples: list[tuple[float, float]] = []
+    done = threading.Event()
+
+    def watch() -> None:
+        t0 = time.perf_counter()
+        while not done.wait(1.0):
+            samples.append((time.perf_counter() - t0, rss_mb(serve.pid)))
+
+    watcher = threading.Thread(target=watch, daemon=True)
+    watcher.start()
+    device = subprocess.run(
+        [sys.executable, "-m", "pinfollow", "device", str(config), *d_args, *extra,
+         "--out", str(out / "device"), "--quiet"],
+        capture_output=True, text=True, env=ENV,
+    )  # fmt: skip
+    done.set()
+    serve.terminate()
+    serve.communicate(timeout=120)
+    if device.returncode != 0:
+        raise SystemExit(f"device failed: {device.stderr}")
+    read = lambda side: json.loads((out / side / "timing.json").read_text())  # noqa: E731
+    return read("device"), read("serve"), samples
+
+
+def echo_baseline(rate: float, duration: float, size_out: int, size_back: int) -> dict:
+    """Round trip of a plain UDP echo between two processes, paced like the device."""
+    code = (
+        "import socket,sys\n"
+        "s=socket.socket(socket.AF_INET,socket.SOCK_DGRAM);s.bind(('127.0.0.1',0))\n"
+        "print(s.getsockname()[1],flush=True)\n"
+        f"pad=bytes({size_back})\n"
+        "while True:\n"
+        "    d,a=s.recvfrom(2048)\n"
+        "    if d==b'stop': break\n"
+        "    s.sendto(d[:8]+pad[8:],a)\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    port = int(proc.stdout.readline())
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.connect(("127.0.0.1", port))
+    period = 1.0 / rate
+    n = int(duration * rate)
+    rtt = np.full(n, np.nan)
+    t0 = time.perf_counter()
+    payload = bytes(size_out)
+    for k in range(n):
+        deadline = t0 + k * period
+        while time.perf_counter() < deadline - 3e-4:
+            time.sleep(max(deadline - 3e-4 - time.perf_counter(), 0))
+        while time.perf_counter() < deadline:
+            pass
+        sent = time.perf_counter()
+        sock.send(k.to_bytes(8, "little") + payload[8:])
+        sock.settimeout(0.9 * period)
+        try:
+            while True:
+                d = sock.recv(2048)
+                if int.from_bytes(d[:8], "little") == k:
+                    rtt[k] = (time.perf_counter() - sent) * 1e6
+                    break
+        except TimeoutError:
+            pass
+    sock.send(b"stop")
+    proc.wait(timeout=10)
+    ok = rtt[np.isfinite(rtt)]
+    return {
+        "in_time": ok.size / n,
+        "p50": float(np.percentile(ok, 50)),
+        "p99": float(np.percentile(ok, 99)),
+        "p999": float(np.percentile(ok, 99.9)),
+    }
+
+
+def timing_report(title: str, dev: dict, srv: dict, samples: list, base: dict | None) -> dict:
+    lat = dev["latency_us"]
+    in_time = dev["in_time"] / dev["ticks"]
+    drift = dev["rate_drift"]
+    print(f"\n## {title}")
+    late, dropped = dev["late"], dev["dropped"]
+    print(
+        f"ticks {dev['ticks']}, answered in time {100 * in_time:.2f} % (late {late}, dropped {dropped})"
+    )
+    print(
+        f"latency [us] p50 {lat['p50']:.0f}  p99 {lat['p99']:.0f}  p999 {lat['p999']:.0f}  "
+        f"max {lat['max']:.0f}"
+        + (f"   (echo baseline p50 {base['p50']:.0f}, p99 {base['p99']:.0f}; ratio p50 "
+           f"{lat['p50'] / base['p50']:.2f}, p99 {lat['p99'] / base['p99']:.2f})" if base else "")
+    )  # fmt: skip
+    print(
+        f"rate {dev['rate_hz']:.4f} Hz (target {dev['target_rate_hz']:g}); "
+        f"first tenth {drift['first_hz']:.4f} Hz, last tenth {drift['last_hz']:.4f} Hz, "
+        f"drift {drift['relative']:+.2e}; overruns {dev['overruns']}"
+    )
+    own = srv["latency_us"]
+    print(f"serve's own time per measurement [us] p50 {own['p50']:.0f}, p99 {own['p99']:.0f}")
+    if samples:
+        early = [m for t, m in samples if t >= 5][:5] or [samples[0][1]]
+        late = [m for _, m in samples[-5:]]
+        print(
+            f"serve RSS [MB]: {np.median(early):.1f} after 5 s, {np.median(late):.1f} at the end; "
+            f"peak {srv['peak_rss_mb']:.1f} (device peak {dev['peak_rss_mb']:.1f})"
+        )
+    return {
+        "in_time": in_time, "latency_us": lat, "rate_hz": dev["rate_hz"], "drift": drift,
+        "serve_peak_rss_mb": srv["peak_rss_mb"], "baseline": base,
+    }  # fmt: skip
+
+
+def compare(config: Path, rate: float, out: Path) -> dict:
+    """A whole schedule over UDP beside `pinfollow run` of the same config."""
+    sys.path.insert(0, str(REPO))
+    import pinfollow as pf
+
+    dev, srv, _ = pair(config, out, "udp", rate, None)
+    device = json.loads((out / "device" / "metrics.json").read_text())
+    served = json.loads((out / "serve" / "metrics.json").read_text())
+    scenario = pf.load_config(config, {"simulation.dt": 1.0 / rate})
+    traj = pf.simulate(scenario)
+    run = traj.metrics()
+    # targets reached: the error at the last tick of each hold
+    text = (out / "device" / "trajectory.csv").read_text().splitlines()
+    cols = text[0].split(",")
+    rows = np.loadtxt(text[1:], delimiter=",", ndmin=2)
+    axes = scenario.task.axes
+    e = np.linalg.norm(
+        rows[:, [cols.index(f"x.{a}") for a in axes]]
+        - rows[:, [cols.index(f"xd.{a}") for a in axes]],
+        axis=1,
+    )
+    per = int(round(scenario.target_duration * rate))
+    ends = [min((g + 1) * per - 1, len(rows) - 1) for g in range(len(scenario.targets))]
+    reached = sum(e[k] < 0.02 for k in ends)
+    print(f"\n## {config.name} at {rate:g} Hz over UDP: {reached}/{len(ends)} targets reached; "
+          f"{dev['in_time']}/{dev['ticks']} ticks answered in time")  # fmt: skip
+    print(
+        f"{'metric':34s} {'pinfollow run':>14s} {'device':>14s} {'serve':>14s} {'device/run-1':>13s}"
+    )
+    worst = 0.0
+    for key, ref in run.items():
+        if key not in device:
+            continue
+        d = device[key]
+        rel = (d - ref) / ref if ref else (0.0 if d == 0 else math.inf)
+        if abs(ref) > 1e-9:
+            worst = max(worst, abs(rel))
+        print(
+            f"{key:34s} {ref:14.6g} {d:14.6g} {served.get(key, math.nan):14.6g} {100 * rel:12.2f}%"
+        )
+    verdict = "within 10 %" if worst <= 0.10 else "NOT within 10 %"
+    print(f"largest difference {100 * worst:.2f} % ({verdict})")
+    return {
+        "reached": reached,
+        "targets": len(ends),
+        "worst_relative": worst,
+        "in_time": dev["in_time"] / dev["ticks"],
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument(
+        "--duration", type=float, default=60.0, help="seconds of the 1 kHz UDP run (600: 10 min)"
+    )
+    ap.add_argument(
+        "--lsl-duration",
+        type=float,
+        default=None,
+        help="seconds of the LSL run (default min(60, --duration))",
+    )
+    ap.add_argument("--rate", type=float, default=1000.0, help="tick rate of the timing runs [Hz]")
+    ap.add_argument(
+        "--only", choices=["udp", "lsl", "configs"], action="append", help="run only these parts"
+    )
+    ap.add_argument("--save", help="write the figures as JSON")
+    args = ap.parse_args()
+    parts = args.only or ["udp", "lsl", "configs"]
+    results: dict = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp_p = Path(tmp)
+        if "udp" in parts:
+            sizes = (32 + 8 * 3, 32 + 8 * 4)
+            base = echo_baseline(args.rate, min(args.duration, 20.0), *sizes)
+            dev, srv, samples = pair(EXPERIMENT, tmp_p / "udp", "udp", args.rate, args.duration)
+            results["udp"] = timing_report(
+                f"UDP loopback, {args.rate:g} Hz, {args.duration:g} s (experiment_3link)",
+                dev,
+                srv,
+                samples,
+                base,
+            )
+        if "lsl" in parts:
+            d = args.lsl_duration or min(60.0, args.duration)
+            dev, srv, samples = pair(EXPERIMENT, tmp_p / "lsl", "lsl", args.rate, d)
+            results["lsl"] = timing_report(
+                f"LSL, {args.rate:g} Hz, {d:g} s (experiment_3link)", dev, srv, samples, None
+            )
+        if "configs" in parts:
+            results["experiment_3link"] = compare(EXPERIMENT, 50.0, tmp_p / "exp")
+            results["human_prosthetic_elbow"] = compare(HUMAN, 100.0, tmp_p / "human")
+    if args.save:
+        Path(args.save).write_text(json.dumps(results, indent=2, default=str) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
