@@ -112,11 +112,29 @@ class RateMeter:
 SWITCH_INTERVAL = 1e-4
 
 
+#: Timer slack asked of Linux for this process [ns] (its default, 50 µs, makes every
+#: sleep end up to 50 µs late).
+TIMER_SLACK_NS = 1000
+
+
 def real_time_process() -> None:
-    """Let the control loop take the GIL back from other threads within 0.1 ms."""
+    """Tune the process for a control loop (best effort, nothing fails without it).
+
+    The loop takes the GIL back from other threads (the log writer, the viewer) within
+    :data:`SWITCH_INTERVAL`, and on Linux sleeps end within about a microsecond of their
+    time (``prctl(PR_SET_TIMERSLACK)``), so :class:`Ticker` spins less.
+    """
+    import ctypes
+    import ctypes.util
     import sys
 
     sys.setswitchinterval(SWITCH_INTERVAL)
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+            libc.prctl(29, TIMER_SLACK_NS, 0, 0, 0)  # PR_SET_TIMERSLACK
+        except (OSError, AttributeError):
+            pass
 
 
 def peak_rss_mb() -> float:
@@ -134,7 +152,7 @@ class Ticker:
         spin_s: How long before a deadline the sleep ends and the spin starts [s].
     """
 
-    def __init__(self, rate_hz: float, spin_s: float = 3e-4):
+    def __init__(self, rate_hz: float, spin_s: float = 2e-4):
         self.period = 1.0 / float(rate_hz)
         self.spin = float(spin_s)
         self.t0 = time.perf_counter()
