@@ -233,6 +233,8 @@ def test_serve_survives_the_device_killed_and_restarted(tmp_path, transport):
 
     st = timing(tmp_path / "serve")
     assert st["sessions"] == 2 and st["link_losses"] >= 1
+    kinds = [e["event"].split()[0] for e in st["events"]]
+    assert kinds[:3] == ["session", "link", "session"], kinds
     cols, rows = table(tmp_path / "serve")
     c = {n: i for i, n in enumerate(cols)}
     sessions = rows[:, c["bridge.session"]]

@@ -131,6 +131,7 @@ class LslServe:
         self._resolver = lsl.ContinuousResolver(prop="name", value=f"{name}-measurement")
         self._inlets: dict[str, tuple[Any, int, bool]] = {}  # uid → (inlet, nq, has_qdot)
         self._refused: set[str] = set()
+        self._known: set[str] = set()  # every stream uid seen
         self._meta: dict[str, Any] = {}  # uid → the stream's full description
         self._current: str | None = None
         self._next_discovery = 0.0
@@ -140,8 +141,9 @@ class LslServe:
         lsl = self._lsl
         for info in self._resolver.results():
             uid = info.uid()
-            if uid in self._inlets or uid in self._refused or info.type() != MEASUREMENT_TYPE:
+            if uid in self._known or info.type() != MEASUREMENT_TYPE:
                 continue
+            self._known.add(uid)  # a stream is opened once: a lost one is not waited for again
             inlet = lsl.StreamInlet(info, max_buflen=INLET_BUFFER_S, recover=False)
             try:
                 full = inlet.info(1.0)

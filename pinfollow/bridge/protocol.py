@@ -286,7 +286,9 @@ class Layout:
             PinfollowError: A model whose measurement or command does not fit in one
                 datagram (:data:`MAX_PACKET`).
         """
-        joints, fv, fq = [], [], []
+        joints: list[tuple[str, int, int, str]] = []
+        fv: list[int] = []
+        fq: list[int] = []
         for jid in range(1, model.njoints):
             joint = model.joints[jid]
             name = str(model.names[jid])

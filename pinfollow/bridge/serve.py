@@ -50,6 +50,8 @@ from .transport import Peer, ServeEnd
 REJECT_INTERVAL = 0.05
 #: Longest wait of one receive call [s]: how soon a stop or the watchdog is noticed.
 POLL = 0.02
+#: Events kept for timing.json (sessions, link losses, resumptions); later ones are counted only.
+MAX_EVENTS = 1000
 
 
 @dataclass
@@ -65,10 +67,18 @@ class Counters:
     guard_stops: int = 0
     rejected: dict[str, int] = field(default_factory=dict)
     hellos_refused: dict[str, int] = field(default_factory=dict)
+    events: list[dict[str, Any]] = field(default_factory=list)
 
     def reject(self, kind: str) -> None:
         """Count one unusable packet of ``kind``."""
         self.rejected[kind] = self.rejected.get(kind, 0) + 1
+
+    def event(self, wall: float, session: int, what: str) -> None:
+        """Keep an event (``wall``: seconds since serve started)."""
+        if len(self.events) < MAX_EVENTS:
+            self.events.append(
+                {"wall_s": round(wall, 6), "session": f"{session:08x}", "event": what}
+            )
 
 
 @dataclass
@@ -257,6 +267,7 @@ class Server:
         s = self.session
         if s is not None and not s.idle and now - s.last_rx > self.watchdog:
             self.counters.link_losses += 1
+            self.counters.event(now - self.started, s.id, "link lost")
             self.say(
                 f"link lost: no measurement of session {s.id:08x} for {self.watchdog:g} s "
                 "(follower reset; waiting for the device)"
@@ -296,6 +307,7 @@ class Server:
             s = self.session
             if s is not None and msg.header.session == s.id and peer == s.peer:
                 self.say(f"session {s.id:08x} ended by the device (BYE)")
+                self.counters.event(t_rx - self.started, s.id, "bye")
                 self._end_segment(s)
                 self.session = None
             else:
@@ -351,6 +363,7 @@ class Server:
         )
         self.scenario = scenario
         self.counters.sessions += 1
+        self.counters.event(t_rx - self.started, h.session, f"session at {rate:g} Hz from {peer}")
         self.end.welcome(peer, h.session, h.stamp_ns, rate, self.watchdog)
         self.say(f"session {h.session:08x} from {peer} at {rate:g} Hz")
 
@@ -387,6 +400,7 @@ class Server:
         if s.idle:
             s.idle = False
             self.say(f"session {s.id:08x}: measurements are back (seq {h.seq})")
+            c.event(t_rx - self.started, s.id, f"resumed at seq {h.seq}")
         q, qdot = msg.q, msg.qdot
         if not (np.isfinite(q).all() and (qdot is None or np.isfinite(qdot).all())):
             c.reject("nan")
@@ -560,6 +574,7 @@ class Server:
             "hellos_refused": dict(sorted(c.hellos_refused.items())),
             "guard": guard,
             "watchdog_s": self.watchdog,
+            "events": list(c.events),
             "peak_rss_mb": peak_rss_mb(),
         }
 
