@@ -3,6 +3,7 @@
     python scripts/bench_bridge.py                    # 60 s at 1 kHz, then LSL and the configs
     python scripts/bench_bridge.py --duration 600     # the 10-minute drift run
     python scripts/bench_bridge.py --duration 3600 --only udp   # an hour: serve's memory
+    python scripts/bench_bridge.py --realtime         # serve and device with SCHED_FIFO
 
 Every measurement runs ``pinfollow serve`` and ``pinfollow device`` as two processes on
 127.0.0.1 and reads their timing.json. The baseline, measured in the same run, is a
@@ -51,6 +52,9 @@ def rss_mb(pid: int) -> float:
     return math.nan
 
 
+REALTIME: list[str] = []  # ["--realtime"] with --realtime
+
+
 def pair(
     config: Path, out: Path, transport: str, rate: float | None, duration: float | None
 ) -> tuple[dict, dict, list[tuple[float, float]]]:
@@ -62,7 +66,7 @@ def pair(
         s_args = d_args = ["--transport", "lsl", "--lsl-name", name]
     cmd = [sys.executable, "-m", "pinfollow", "serve", str(config), *s_args]
     serve = subprocess.Popen(
-        [*cmd, "--out", str(out / "serve"), "--quiet"],
+        [*cmd, "--out", str(out / "serve"), "--quiet", *REALTIME],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
     )  # fmt: skip
     line = serve.stdout.readline()
@@ -84,7 +88,7 @@ def pair(
     watcher.start()
     device = subprocess.run(
         [sys.executable, "-m", "pinfollow", "device", str(config), *d_args, *extra,
-         "--out", str(out / "device"), "--quiet"],
+         "--out", str(out / "device"), "--quiet", *REALTIME],
         capture_output=True, text=True, env=ENV,
     )  # fmt: skip
     done.set()
@@ -98,8 +102,11 @@ def pair(
 
 def echo_baseline(rate: float, duration: float, size_out: int, size_back: int) -> dict:
     """Round trip of a plain UDP echo between two processes, paced like the device."""
+    fifo = (
+        "import os;os.sched_setscheduler(0,os.SCHED_FIFO,os.sched_param(50))\n" if REALTIME else ""
+    )
     code = (
-        "import socket,sys\n"
+        fifo + "import socket,sys\n"
         "s=socket.socket(socket.AF_INET,socket.SOCK_DGRAM);s.bind(('127.0.0.1',0))\n"
         "print(s.getsockname()[1],flush=True)\n"
         f"pad=bytes({size_back})\n"
@@ -112,6 +119,8 @@ def echo_baseline(rate: float, duration: float, size_out: int, size_back: int) -
     port = int(proc.stdout.readline())
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.connect(("127.0.0.1", port))
+    if REALTIME:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
     period = 1.0 / rate
     n = int(duration * rate)
     rtt = np.full(n, np.nan)
@@ -136,6 +145,8 @@ def echo_baseline(rate: float, duration: float, size_out: int, size_back: int) -
             pass
     sock.send(b"stop")
     proc.wait(timeout=10)
+    if REALTIME:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
     ok = rtt[np.isfinite(rtt)]
     return {
         "in_time": ok.size / n,
@@ -246,7 +257,10 @@ def main() -> int:
         "--only", choices=["udp", "lsl", "configs"], action="append", help="run only these parts"
     )
     ap.add_argument("--save", help="write the figures as JSON")
+    ap.add_argument("--realtime", action="store_true", help="run serve and device with --realtime")
     args = ap.parse_args()
+    if args.realtime:
+        REALTIME.append("--realtime")
     parts = args.only or ["udp", "lsl", "configs"]
     results: dict = {}
     with tempfile.TemporaryDirectory() as tmp:

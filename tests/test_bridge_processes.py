@@ -390,3 +390,18 @@ def test_bad_arguments_exit_2_with_a_message(tmp_path):
         res = run(*args)
         assert res.returncode == 2, (args, res.stderr)
         assert needle in res.stderr and "Traceback" not in res.stderr, res.stderr
+
+
+def test_serve_with_the_live_view_follows_the_same(tmp_path):
+    pytest.importorskip("meshcat")
+    link = Link("udp")
+    serve = start_serve(link, tmp_path / "serve", "--view")
+    device = start_device(link, tmp_path / "device", "--duration", "1")
+    code, _, err = finish(device)
+    assert code == 0, err
+    s_code, _, s_err = stop(serve)
+    assert s_code == 0, s_err
+    assert "MeshCat viewer: http://127.0.0.1:" in s_err
+    check_device_counts(tmp_path / "device")
+    _, rows = table(tmp_path / "serve")
+    assert len(rows) == timing(tmp_path / "serve")["received"] > 0

@@ -30,6 +30,11 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", help="output folder")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.add_argument(
+        "--realtime",
+        action="store_true",
+        help="ask for real-time scheduling (SCHED_FIFO; needs root, CAP_SYS_NICE or an rtprio limit)",
+    )
     _debug(p)
 
 
@@ -106,9 +111,7 @@ def _serve_end(args: argparse.Namespace) -> Any:
 def cmd_serve(args: argparse.Namespace) -> int:
     """``pinfollow serve``: follow the measurements of one device after another."""
     from .serve import Server, install_stop_handlers
-    from .timing import real_time_process
 
-    real_time_process()
     server = Server(
         args.config,
         args.overrides,
@@ -118,6 +121,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
         duration=args.duration,
         view=args.view,
         quiet=args.quiet,
+        realtime=args.realtime,
     )
     install_stop_handlers(server.stop)
     lay = server.layout
@@ -137,9 +141,7 @@ def cmd_device(args: argparse.Namespace) -> int:
     from .config import check_rate, layout_of, load_bridge_scenario
     from .device import Device
     from .serve import install_stop_handlers
-    from .timing import real_time_process
 
-    real_time_process()
     rate = None if args.rate is None else check_rate(args.rate)
     if args.timeout is not None and not args.timeout > 0:
         raise ConfigError(
@@ -171,6 +173,7 @@ def cmd_device(args: argparse.Namespace) -> int:
         connect_timeout=args.connect_timeout,
         send_qdot=args.send_qdot,
         quiet=args.quiet,
+        realtime=args.realtime,
     )
     install_stop_handlers(device.stop)
     timing = device.run()

@@ -33,7 +33,7 @@ from . import protocol as p
 from .config import layout_of
 from .log import TrajectoryLog, finalize_run
 from .metrics import StreamMetrics
-from .timing import LatencyHistogram, RateMeter, Ticker, peak_rss_mb
+from .timing import LatencyHistogram, RateMeter, Ticker, peak_rss_mb, real_time_process
 from .transport import DeviceEnd
 
 #: Seconds between two HELLOs while serve does not answer.
@@ -122,6 +122,7 @@ class Device:
         connect_timeout: How long to wait for serve's WELCOME before giving up [s].
         send_qdot: Measurements carry ``q̇`` (the velocity over the last tick).
         quiet: No progress lines on stderr.
+        realtime: Ask for real-time scheduling of the loop's thread (SCHED_FIFO).
     """
 
     def __init__(
@@ -135,6 +136,7 @@ class Device:
         connect_timeout: float = 10.0,
         send_qdot: bool = False,
         quiet: bool = False,
+        realtime: bool = False,
     ):
         self.scenario = scenario
         self.rate_hz = 1.0 / scenario.dt
@@ -153,6 +155,7 @@ class Device:
         self.out = Path(out)
         self.send_qdot = send_qdot
         self.quiet = quiet
+        self.realtime = realtime
         self.layout = layout_of(scenario)
         self.plant = Plant(scenario)
         self.session = int.from_bytes(os.urandom(4), "little") or 1
@@ -243,6 +246,9 @@ class Device:
         lay = self.layout
         zero_F = np.zeros(lay.n_fv)
         v_F = np.zeros(lay.m)
+        problem = real_time_process(self.realtime)  # after the log's writer thread started
+        if problem:
+            self.say(f"warning: {problem}")
         try:
             self.connect()
             ticker = Ticker(self.rate_hz)
@@ -269,8 +275,11 @@ class Device:
                 i = k % SEND_RING
                 self._sent_at[i], self._sent_seq[i] = sent, k
                 self.sent += 1
-                plant.lead()  # the person moves while serve computes
+                # wait first, compute the leader after: its velocities depend on q_k only,
+                # and the answer's arrival is then timed when it comes, not when the
+                # device is free to read it
                 cmd = self._await(k, deadline + self.timeout)
+                plant.lead()
                 if cmd is not None and not cmd.header.flags & p.HOLD:
                     qdot_F, v_F = cmd.qdot_F, cmd.v_F
                     held = 0.0

@@ -20,6 +20,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from ..files import write_json, write_text
+from .timing import background_thread
 
 #: Rows per chunk handed to the writer thread.
 CHUNK_ROWS = 1024
@@ -80,6 +81,7 @@ class TrajectoryLog:
             self._n = 0
 
     def _write(self) -> None:
+        background_thread()
         while True:
             chunk = self._queue.get()
             if chunk is None:

@@ -43,7 +43,7 @@ from .config import Controller, check_rate, controller_of, layout_of, load_bridg
 from .defaults import DEFAULT_WATCHDOG
 from .log import TrajectoryLog, finalize_run
 from .metrics import StreamMetrics
-from .timing import LatencyHistogram, RateMeter, peak_rss_mb
+from .timing import LatencyHistogram, RateMeter, peak_rss_mb, real_time_process
 from .transport import Peer, ServeEnd
 
 #: At most one REJECT per this interval [s] (no amplification of a flood).
@@ -122,6 +122,7 @@ class Server:
         duration: Stop after this long [s] (``None``: until SIGTERM/Ctrl-C).
         view: Show the connection in the MeshCat viewer.
         quiet: No progress lines on stderr.
+        realtime: Ask for real-time scheduling of the loop's thread (SCHED_FIFO).
     """
 
     def __init__(
@@ -135,6 +136,7 @@ class Server:
         duration: float | None = None,
         view: bool = False,
         quiet: bool = False,
+        realtime: bool = False,
     ):
         if not (watchdog > 0 and math.isfinite(watchdog)):
             raise PinfollowError(
@@ -154,6 +156,7 @@ class Server:
         self.duration = duration
         self.view = view
         self.quiet = quiet
+        self.realtime = realtime
         self.counters = Counters()
         self.latency = LatencyHistogram()
         self.rate = RateMeter()
@@ -249,6 +252,9 @@ class Server:
         end_at = math.inf if self.duration is None else start + self.duration
         self.started = start
         with self._viewing():
+            problem = real_time_process(self.realtime)  # after the helper threads started
+            if problem:
+                self.say(f"warning: {problem}")
             try:
                 while not self._stop:
                     now = time.perf_counter()

@@ -117,15 +117,27 @@ SWITCH_INTERVAL = 1e-4
 TIMER_SLACK_NS = 1000
 
 
-def real_time_process() -> None:
-    """Tune the process for a control loop (best effort, nothing fails without it).
+#: Priority asked with ``--realtime`` (SCHED_FIFO, 1 … 99).
+REALTIME_PRIORITY = 50
+
+
+def real_time_process(realtime: bool = False) -> str | None:
+    """Tune the process for a control loop (best effort: nothing fails without it).
 
     The loop takes the GIL back from other threads (the log writer, the viewer) within
     :data:`SWITCH_INTERVAL`, and on Linux sleeps end within about a microsecond of their
-    time (``prctl(PR_SET_TIMERSLACK)``), so :class:`Ticker` spins less.
+    time (``prctl(PR_SET_TIMERSLACK)``), so :class:`Ticker` spins less. With ``realtime``
+    the calling thread asks for ``SCHED_FIFO`` at :data:`REALTIME_PRIORITY` (needs root,
+    ``CAP_SYS_NICE`` or an ``rtprio`` limit); call it after the helper threads started
+    (Linux sets the policy of the calling thread only), and threads started later go back
+    to the normal policy themselves (:func:`background_thread`).
+
+    Returns:
+        Why ``realtime`` could not be had, or ``None``.
     """
     import ctypes
     import ctypes.util
+    import os
     import sys
 
     sys.setswitchinterval(SWITCH_INTERVAL)
@@ -135,6 +147,32 @@ def real_time_process() -> None:
             libc.prctl(29, TIMER_SLACK_NS, 0, 0, 0)  # PR_SET_TIMERSLACK
         except (OSError, AttributeError):
             pass
+    if not realtime:
+        return None
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
+    except (AttributeError, OSError) as exc:
+        return f"SCHED_FIFO not granted ({exc}); running at normal priority"
+    return None
+
+
+def background_thread() -> None:
+    """Called first in a helper thread: normal policy, lowest priority (Linux, best effort).
+
+    A thread inherits the policy of the thread that starts it; the log writer and the
+    viewer must not compete with the control loop.
+    """
+    import os
+    import threading
+
+    try:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except (AttributeError, OSError):
+        pass
+    try:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
+    except (AttributeError, OSError):
+        pass
 
 
 def peak_rss_mb() -> float:
