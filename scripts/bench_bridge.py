@@ -16,7 +16,8 @@ bridge's latency is printed as a ratio to it.
 2. The same over LSL (at most 60 s unless ``--lsl-duration``).
 3. configs/experiment_3link.yaml (50 Hz) and configs/human_prosthetic_elbow.yaml
    (100 Hz), whole schedule: targets reached, and every metric of the device's log beside
-   ``pinfollow run`` of the same config (must be within 10 %).
+   ``pinfollow run`` of the same config (must be within 10 %), and beside the same
+   connection in one process with every answer in time (what late ticks change).
 """
 
 from __future__ import annotations
@@ -191,6 +192,48 @@ def timing_report(title: str, dev: dict, srv: dict, samples: list, base: dict | 
     }  # fmt: skip
 
 
+def in_process(config: Path, rate: float) -> dict:
+    """The connection with every answer in time: the device's plant and serve's observation in one process.
+
+    The follower sees ``ẋ`` as serve does (positions differenced over the tick) and its
+    command is applied at once; what differs from `pinfollow run` is then the observation
+    alone, and what differs from the connection is the late ticks.
+    """
+    import pinocchio as pin
+
+    import pinfollow as pf
+    from pinfollow.bridge.config import controller_of
+    from pinfollow.bridge.device import Plant
+    from pinfollow.bridge.metrics import StreamMetrics
+
+    s = pf.load_config(config, {"simulation.dt": 1.0 / rate})
+    plant, c = Plant(s), controller_of(s)
+    c.reset()
+    plant.reset()
+    model = s.robot.model
+    data, fid, axes = model.createData(), s.task.frame_id, s.task.axis_index
+    nq, nv, m = model.nq, model.nv, s.task.dim
+    acc = StreamMetrics(plant.q_names, plant.qdot_names, len(s.targets), s.dt)
+    prev = None
+    for _ in range(s.n_steps + 1):
+        pin.framesForwardKinematics(model, data, plant.q)
+        x = data.oMf[fid].translation[axes].copy()
+        u = c.step(plant.q, None if prev is None else (x - prev) * rate, s.dt)
+        prev = x
+        plant.lead()
+        r = plant.follow(u, c.v_F)
+        a = 1 + nq + nv
+        acc.add(
+            r[0],
+            r[1 : 1 + nq],
+            r[1 + nq : a],
+            r[a : a + m],
+            r[a + m : a + 2 * m],
+            r[a + 3 * m : a + 4 * m],
+        )
+    return acc.result()
+
+
 def compare(config: Path, rate: float, out: Path) -> dict:
     """A whole schedule over UDP beside `pinfollow run` of the same config."""
     sys.path.insert(0, str(REPO))
@@ -217,28 +260,31 @@ def compare(config: Path, rate: float, out: Path) -> dict:
     reached = sum(e[k] < 0.02 for k in ends)
     print(f"\n## {config.name} at {rate:g} Hz over UDP: {reached}/{len(ends)} targets reached; "
           f"{dev['in_time']}/{dev['ticks']} ticks answered in time")  # fmt: skip
-    print(
-        f"{'metric':34s} {'pinfollow run':>14s} {'device':>14s} {'serve':>14s} {'device/run-1':>13s}"
-    )
-    worst = 0.0
+    ideal = in_process(config, rate)
+    head = f"{'metric':34s} {'pinfollow run':>13s} {'device':>12s} {'serve':>12s} {'in time':>12s}"
+    print(head + f" {'device/run-1':>13s} {'in time/run-1':>14s}")
+    worst = worst_ideal = 0.0
     for key, ref in run.items():
         if key not in device:
             continue
-        d = device[key]
+        d, i = device[key], ideal[key]
         rel = (d - ref) / ref if ref else (0.0 if d == 0 else math.inf)
+        rel_i = (i - ref) / ref if ref else (0.0 if i == 0 else math.inf)
         if abs(ref) > 1e-9:
-            worst = max(worst, abs(rel))
+            worst, worst_ideal = max(worst, abs(rel)), max(worst_ideal, abs(rel_i))
         print(
-            f"{key:34s} {ref:14.6g} {d:14.6g} {served.get(key, math.nan):14.6g} {100 * rel:12.2f}%"
+            f"{key:34s} {ref:13.6g} {d:12.6g} {served.get(key, math.nan):12.6g} {i:12.6g} "
+            f"{100 * rel:12.2f}% {100 * rel_i:13.2f}%"
         )
     verdict = "within 10 %" if worst <= 0.10 else "NOT within 10 %"
-    print(f"largest difference {100 * worst:.2f} % ({verdict})")
+    print(
+        f"largest difference {100 * worst:.2f} % ({verdict}); with every answer in time "
+        f"(in process, serve's observation) {100 * worst_ideal:.2f} %"
+    )
     return {
-        "reached": reached,
-        "targets": len(ends),
-        "worst_relative": worst,
-        "in_time": dev["in_time"] / dev["ticks"],
-    }
+        "reached": reached, "targets": len(ends), "worst_relative": worst,
+        "worst_relative_in_time": worst_ideal, "in_time": dev["in_time"] / dev["ticks"],
+    }  # fmt: skip
 
 
 def main() -> int:

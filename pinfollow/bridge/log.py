@@ -1,12 +1,14 @@
 """Streaming run logs: trajectory.csv in chunks from a writer thread, final files in one place.
 
-The control loop hands each row to :class:`TrajectoryLog.append` (a copy into a
-preallocated chunk, no formatting); full chunks go through a bounded queue to a writer
-thread that formats and appends them to ``DIR/trajectory.csv.partial``, flushed chunk by
-chunk, so a killed process leaves every chunk written so far. :func:`finalize_run`
-renames it to ``trajectory.csv`` and writes ``metrics.json``, ``timing.json`` and
-``config.yaml`` through :mod:`pinfollow.files` (each file whole or not at all); it is the
-one place where a run folder is completed.
+The control loop hands each row to :class:`TrajectoryLog.append`, which formats it
+(``repr`` of each value, the shortest text that reads back to the same float) after the
+tick's answer has gone out; every ``chunk_rows`` rows the text goes through a bounded
+queue to a writer thread that appends it to ``DIR/trajectory.csv.partial`` and flushes,
+so a killed process leaves every chunk written so far. The writer holds the interpreter
+lock only to pick up a chunk (the write itself releases it), so it never keeps the loop
+waiting. :func:`finalize_run` renames the file to ``trajectory.csv`` and writes
+``metrics.json``, ``timing.json`` and ``config.yaml`` through :mod:`pinfollow.files`
+(each file whole or not at all); it is the one place where a run folder is completed.
 """
 
 from __future__ import annotations
@@ -24,14 +26,9 @@ from .timing import background_thread
 
 #: Rows per chunk handed to the writer thread.
 CHUNK_ROWS = 1024
-#: Chunks that may wait for the writer (bounds the memory: at 40 columns, 10 MB).
+#: Chunks that may wait for the writer (bounds the memory: at 40 columns, about 20 MB).
 QUEUE_CHUNKS = 32
 PARTIAL_SUFFIX = ".partial"
-
-
-def _format_chunk(rows: np.ndarray) -> str:
-    """CSV text of a (k × C) block, each value as ``repr(float)`` (shortest round trip)."""
-    return "".join(",".join(map(repr, r)) + "\n" for r in rows.tolist())
 
 
 class TrajectoryLog:
@@ -56,10 +53,10 @@ class TrajectoryLog:
         self._fh: TextIO = self.partial.open("w", encoding="utf-8", newline="")
         self._fh.write(",".join(self.columns) + "\n")
         self._fh.flush()
-        self._chunk = np.empty((chunk_rows, len(self.columns)))
-        self._n = 0
+        self._chunk_rows = int(chunk_rows)
+        self._lines: list[str] = []
         self.rows = 0
-        self._queue: queue.Queue[np.ndarray | None] = queue.Queue(maxsize=QUEUE_CHUNKS)
+        self._queue: queue.Queue[str | None] = queue.Queue(maxsize=QUEUE_CHUNKS)
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._write, name="pinfollow-log", daemon=True)
         self._thread.start()
@@ -67,27 +64,27 @@ class TrajectoryLog:
 
     def append(self, row: np.ndarray) -> None:
         """Add one row (C values, in :attr:`columns` order)."""
-        self._chunk[self._n] = row
-        self._n += 1
+        self._lines.append(",".join(map(repr, row.tolist())))
         self.rows += 1
-        if self._n == self._chunk.shape[0]:
+        if len(self._lines) == self._chunk_rows:
             self._hand_over()
 
     def _hand_over(self) -> None:
         if self._error is not None:
             raise OSError(f"{self.partial}: writing the log failed: {self._error}") from self._error
-        if self._n:
-            self._queue.put(self._chunk[: self._n].copy())
-            self._n = 0
+        if self._lines:
+            self._lines.append("")  # the last line's newline
+            self._queue.put("\n".join(self._lines))
+            self._lines = []
 
     def _write(self) -> None:
         background_thread()
         while True:
-            chunk = self._queue.get()
-            if chunk is None:
+            text = self._queue.get()
+            if text is None:
                 return
             try:
-                self._fh.write(_format_chunk(chunk))
+                self._fh.write(text)
                 self._fh.flush()
             except BaseException as exc:  # reported to the loop at its next hand-over
                 self._error = exc
