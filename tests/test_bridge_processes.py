@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 from conftest import CONFIGS, REPO
 
+from pinfollow import Trajectory
 from pinfollow.bridge import protocol as p
 from pinfollow.bridge.config import layout_of, load_bridge_scenario
 
@@ -167,7 +168,13 @@ def test_a_connection_reaches_the_targets_and_its_counts_add_up(tmp_path, transp
     e = np.hypot(rows[:, c["x.x"]] - rows[:, c["xd.x"]], rows[:, c["x.z"]] - rows[:, c["xd.z"]])
     hold_end = [int(round(2.5 * 100)) - 1, len(rows) - 1]  # the last tick of each target
     assert all(e[k] < 0.02 for k in hold_end), e[hold_end]
-    assert json.loads((dev / "metrics.json").read_text())["final_error"] < 0.02
+    metrics = json.loads((dev / "metrics.json").read_text())
+    assert metrics["final_error"] < 0.02
+    # the log is a run's: it reads back as a Trajectory and the run's metrics apply
+    expected = Trajectory.read_csv(dev / "trajectory.csv").metrics(n_targets=2)
+    assert set(expected) == set(metrics)
+    for key, value in expected.items():
+        assert metrics[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
 
     st = timing(tmp_path / "serve")
     assert st["sessions"] == 1 and st["received"] <= t["sent"] and t["received"] <= st["sent"]

@@ -246,6 +246,8 @@ class Device:
         lay = self.layout
         zero_F = np.zeros(lay.n_fv)
         v_F = np.zeros(lay.m)
+        plant.lead()  # compile the leader's tick now, not at the first tick of the run
+        plant.reset()
         problem = real_time_process(self.realtime)  # after the log's writer thread started
         if problem:
             self.say(f"warning: {problem}")
