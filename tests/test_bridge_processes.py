@@ -412,3 +412,57 @@ def test_serve_with_the_live_view_follows_the_same(tmp_path):
     check_device_counts(tmp_path / "device")
     _, rows = table(tmp_path / "serve")
     assert len(rows) == timing(tmp_path / "serve")["received"] > 0
+
+
+def test_serve_observes_differenced_positions_or_the_sent_velocities(tmp_path):
+    """Eq. 6 line 3 on what serve observes, checked against an independent computation."""
+    import pinocchio as pin
+
+    link = Link("udp")
+    serve = start_serve(link, tmp_path / "serve", "--watchdog", "60")
+    host, port = link.address.rsplit(":", 1)
+    addr = (host, int(port))
+    scenario = load_bridge_scenario(EXPERIMENT, SHORT[1::2], rate_hz=100.0)
+    lay = layout_of(scenario)
+    model = scenario.robot.model
+    data = model.createData()
+    fid, axes = scenario.task.frame_id, scenario.task.axis_index
+    alpha, dt = (
+        40.0,
+        0.01,
+    )  # the config's alpha; the rate of the HELLO below (not the config's 50 Hz)
+
+    def x_of(q):
+        pin.framesForwardKinematics(model, data, q)
+        return data.oMf[fid].translation[axes].copy()
+
+    def J_of(q):
+        return pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[axes]
+
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.settimeout(5.0)
+
+    def ask(data_: bytes):
+        sock.sendto(data_, addr)
+        return p.decode(sock.recv(4096), lay)
+
+    assert isinstance(ask(p.encode_hello(9, 0, lay, 100.0, True)), p.Welcome)
+    q0 = np.array([0.0, -2.7, 0.5235987755982988])
+    q1 = q0 + np.array([1e-3, -2e-3, 0.0])
+    qdot2 = np.array([0.05, -0.1, 0.02])
+    q2 = q1 + 1e-3
+    r0 = ask(p.encode_measurement(9, 0, 0, q0))
+    assert r0.header.flags & p.RESET and np.all(r0.v_F == 0)  # nothing observed yet
+    assert r0.q_F[0] == pytest.approx(q0[2] + r0.qdot_F[0] * dt, abs=1e-15)
+    r1 = ask(p.encode_measurement(9, 1, 10_000_000, q1))
+    v1 = alpha * dt * (x_of(q1) - x_of(q0)) / dt
+    np.testing.assert_allclose(r1.v_F, v1, rtol=1e-12, atol=1e-15)
+    r2 = ask(p.encode_measurement(9, 2, 20_000_000, q2, qdot2))
+    v2 = v1 + alpha * dt * (J_of(q2) @ qdot2 - v1)
+    np.testing.assert_allclose(r2.v_F, v2, rtol=1e-12, atol=1e-15)
+    assert r2.q_F[0] == pytest.approx(q2[2] + r2.qdot_F[0] * dt, abs=1e-15)
+    sock.close()
+    s_code, _, s_err = stop(serve)
+    assert s_code == 0, s_err
+    config = (tmp_path / "serve" / "config.yaml").read_text()
+    assert "dt: 0.01" in config  # serve ran the config at the device's rate
