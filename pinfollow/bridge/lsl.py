@@ -35,8 +35,13 @@ COMMAND_TYPE = "pinfollow.command"
 HEAD = 4
 #: Buffer of an inlet [s of samples at the nominal rate; 100 samples for irregular streams].
 INLET_BUFFER_S = 1
-#: liblsl's settings when the user gives none (``LSLAPICFG``): fatal errors only.
-LSL_CONFIG = "[log]\nlevel = -3\n"
+#: liblsl's settings when the user gives none (``LSLAPICFG``): streams are discovered on
+#: this machine only (as serve's UDP end binds 127.0.0.1 unless told otherwise), and only
+#: fatal errors are logged. A lab streaming between machines gives its own file.
+LSL_CONFIG = (
+    "[log]\nlevel = -3\n"
+    "[multicast]\nResolveScope = machine\nListenAddress = 127.0.0.1\n"
+)
 _configured = False
 #: How often serve looks for new measurement streams [s].
 DISCOVER_EVERY = 0.1
@@ -52,8 +57,6 @@ def _pylsl() -> Any:
         ) from None
     global _configured
     if not _configured and "LSLAPICFG" not in os.environ:
-        # liblsl logs every reconnection attempt; keep only fatal errors unless the user
-        # gives a config of their own (LSLAPICFG)
         pylsl.util.set_config_content(LSL_CONFIG)
     _configured = True
     return pylsl
