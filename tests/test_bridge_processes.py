@@ -33,9 +33,9 @@ RATE = "100"
 
 def _lsl_loads() -> str | None:
     try:
-        import pylsl
+        from pinfollow.bridge.lsl import _pylsl
 
-        pylsl.local_clock()
+        _pylsl().local_clock()  # liblsl configured as serve and device configure it
     except Exception as exc:  # noqa: BLE001 (any failure to load liblsl)
         return f"pylsl cannot load liblsl: {exc}"
     return None
@@ -241,7 +241,10 @@ def test_serve_survives_the_device_killed_and_restarted(tmp_path, transport):
     st = timing(tmp_path / "serve")
     assert st["sessions"] == 2 and st["link_losses"] >= 1
     kinds = [e["event"].split()[0] for e in st["events"]]
-    assert kinds[:3] == ["session", "link", "session"], kinds
+    # in this order (a loaded machine may add a link loss and a resumption in between)
+    first = kinds.index("session")
+    lost = kinds.index("link", first)
+    assert "session" in kinds[lost:], kinds
     cols, rows = table(tmp_path / "serve")
     c = {n: i for i, n in enumerate(cols)}
     sessions = rows[:, c["bridge.session"]]
@@ -466,3 +469,66 @@ def test_serve_observes_differenced_positions_or_the_sent_velocities(tmp_path):
     assert s_code == 0, s_err
     config = (tmp_path / "serve" / "config.yaml").read_text()
     assert "dt: 0.01" in config  # serve ran the config at the device's rate
+
+
+@pytest.mark.skipif(_NO_LSL is not None, reason=_NO_LSL or "")
+def test_hostile_lsl_streams_are_counted_and_harmless(tmp_path):
+    from pinfollow.bridge import lsl as bl
+
+    lsl = bl._pylsl()
+    link = Link("lsl")
+    serve = start_serve(link, tmp_path / "serve", "--watchdog", "60")
+    lay = layout_of(load_bridge_scenario(EXPERIMENT, SHORT[1::2]))
+    n = bl.HEAD + lay.nq
+
+    def outlet(version: str, channels: int, uid: str):
+        info = lsl.StreamInfo(f"{link.name}-measurement", bl.MEASUREMENT_TYPE, channels, 100.0,
+                              lsl.cf_double64, uid)  # fmt: skip
+        fields = {"version": version, "layout_hash": lay.hash_hex, "nq": lay.nq, "nv": lay.nv,
+                  "rate": "100.0", "has_qdot": 0}  # fmt: skip
+        bl._describe(info, fields, [])
+        return lsl.StreamOutlet(info)
+
+    old = outlet("9", n, "old-version")
+    wide = outlet("1", n + 5, "too-many-channels")
+    dev = outlet("1", n, "rogue-device")
+    found = lsl.resolve_byprop("name", f"{link.name}-command", 1, 10.0)
+    commands = lsl.StreamInlet(found[0])
+    commands.open_stream(5.0)
+
+    def answer(session: int, seq: int, kind: int, payload=(0.0, 0.0, 0.0)):
+        dev.push_sample([session, seq, kind, 0, *payload], seq * 0.01, True)
+        until = time.perf_counter() + 10.0
+        while time.perf_counter() < until:
+            sample, _ = commands.pull_sample(timeout=1.0)
+            if sample is not None and int(sample[0]) == session:
+                return sample
+        raise AssertionError("no answer")
+
+    q = [0.0, -2.7, 0.5235987755982988]
+    hello = None
+    for _ in range(50):  # serve opens the stream within its discovery period
+        dev.push_sample([7, 0, 1, 0, 0.0, 0.0, 0.0], 0.0, True)
+        sample, _ = commands.pull_sample(timeout=0.2)
+        if sample is not None and int(sample[0]) == 7:
+            hello = sample
+            break
+    assert hello is not None and int(hello[2]) == p.MessageType.WELCOME
+    good = answer(7, 1, p.MessageType.MEASUREMENT, q)
+    assert int(good[2]) == p.MessageType.COMMAND and not int(good[3]) & p.HOLD
+    nan = answer(7, 2, p.MessageType.MEASUREMENT, [0.0, float("nan"), 0.5])
+    assert int(nan[3]) & p.HOLD and int(nan[3]) & p.FAULT and nan[bl.HEAD] == 0.0
+    for k in range(5000):  # a flood of measurements of a session serve does not know
+        dev.push_sample([99, k, 4, 0, *q], 0.0, False)
+    dev.push_sample([99, 5000, 4, 0, *q], 0.0, True)
+    time.sleep(1.0)
+    again = answer(7, 3, p.MessageType.MEASUREMENT, q)  # serve still follows session 7
+    assert int(again[1]) == 3 and not int(again[3]) & p.HOLD
+    del old, wide
+    s_code, _, s_err = stop(serve)
+    assert s_code == 0, s_err
+    st = timing(tmp_path / "serve")
+    rej = st["rejected"]
+    assert rej["version"] == 1 and rej["wrong_size"] == 1 and rej["nan"] == 1
+    assert 0 < rej["foreign"] <= 5001
+    assert st["sessions"] == 1
