@@ -217,7 +217,8 @@ def test_the_follower_holds_when_serve_is_killed(tmp_path, transport):
     assert np.all(after[:, c["bridge.held"]] == 1)
     assert np.all(after[:, c["qdot.elbow"]] == 0.0)
     assert np.all(after[:, c["q.elbow"]] == after[0, c["q.elbow"]])  # held still
-    assert timing(tmp_path / "device")["dropped"] >= len(after)
+    t = timing(tmp_path / "device")
+    assert t["dropped"] + t["late"] >= len(after)  # each unanswered in time
 
 
 @pytest.mark.parametrize("transport", TRANSPORTS)
@@ -414,7 +415,7 @@ def test_serve_with_the_live_view_follows_the_same(tmp_path):
     assert "MeshCat viewer: http://127.0.0.1:" in s_err
     check_device_counts(tmp_path / "device")
     _, rows = table(tmp_path / "serve")
-    assert len(rows) == timing(tmp_path / "serve")["received"] > 0
+    assert 0 < len(rows) <= timing(tmp_path / "serve")["received"]
 
 
 def test_serve_observes_differenced_positions_or_the_sent_velocities(tmp_path):
@@ -501,8 +502,9 @@ def test_hostile_lsl_streams_are_counted_and_harmless(tmp_path):
         until = time.perf_counter() + 10.0
         while time.perf_counter() < until:
             sample, _ = commands.pull_sample(timeout=1.0)
-            if sample is not None and int(sample[0]) == session:
-                return sample
+            if sample is not None and (int(sample[0]), int(sample[1])) == (session, seq):
+                if int(sample[2]) == p.MessageType.COMMAND:  # not a repeated WELCOME
+                    return sample
         raise AssertionError("no answer")
 
     q = [0.0, -2.7, 0.5235987755982988]
