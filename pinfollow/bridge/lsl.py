@@ -38,10 +38,7 @@ INLET_BUFFER_S = 1
 #: liblsl's settings when the user gives none (``LSLAPICFG``): streams are discovered on
 #: this machine only (as serve's UDP end binds 127.0.0.1 unless told otherwise), and only
 #: fatal errors are logged. A lab streaming between machines gives its own file.
-LSL_CONFIG = (
-    "[log]\nlevel = -3\n"
-    "[multicast]\nResolveScope = machine\nListenAddress = 127.0.0.1\n"
-)
+LSL_CONFIG = "[log]\nlevel = -3\n[multicast]\nResolveScope = machine\nListenAddress = 127.0.0.1\n"
 _configured = False
 #: How often serve looks for new measurement streams [s].
 DISCOVER_EVERY = 0.1
