@@ -64,6 +64,11 @@ class LatencyHistogram:
         }
 
 
+#: Marks kept by :class:`RateMeter`, one a second: 27 h, about 10 MB; a longer run's drift
+#: compares the first 27 h only.
+MAX_MARKS = 100_000
+
+
 class RateMeter:
     """The achieved rate and its drift from tick start times [s] (bounded memory).
 
@@ -83,7 +88,7 @@ class RateMeter:
         if self.first is None:
             self.first = t
             self._marks.append((t, 0))
-        elif t - self._marks[-1][0] >= 1.0 and len(self._marks) < 1_000_000:
+        elif t - self._marks[-1][0] >= 1.0 and len(self._marks) < MAX_MARKS:
             self._marks.append((t, self.count))
         self.last = t
         self.count += 1
