@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from .bridge import cli as bridge_cli
 from .errors import OutputError, PinfollowError
 from .executors import add_scheduler_options
 from .files import write_json, write_text
@@ -94,6 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .fit.cli import add_parser as add_fit
 
     add_fit(sub)
+    bridge_cli.add_parser(sub)
     return parser
 
 
@@ -463,6 +465,7 @@ COMMANDS = {
     "sweep": cmd_sweep,
     "experiment": cmd_experiment,
     "fit": cmd_fit,
+    **bridge_cli.COMMANDS,
 }
 
 

@@ -38,6 +38,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import PinfollowError
+from .leaders.base import Leader
 from .scenario import Scenario
 from .trajectory import Trajectory, coordinate_names
 
@@ -139,14 +140,8 @@ def simulate(scenario: Scenario, on_step: StepCallback | None = None) -> Traject
             x_d = xd_rec[k]
             J6 = pin.computeFrameJacobian(model, data, q, frame_id, pin.LOCAL_WORLD_ALIGNED)
             pos_rec[k] = data.oMf[frame_id].translation
-            u_L = leader.command(q, x_d, t_rec[k])
-            if not (type(u_L) is np.ndarray and u_L.shape == lead_shape):
-                u_L = _leader_command(leader, u_L, lead_shape)
-            if caps is not None:
-                scale = _speed_scale(u_L, caps)
-                if scale < 1.0:
-                    u_L = u_L * scale
-                    capped += 1
+            u_L, was_capped = leader_command(leader, q, x_d, t_rec[k], lead_shape, caps)
+            capped += was_capped
             qdot[lead] = u_L
             if informed:
                 controller.set_target(x_d)
@@ -178,6 +173,41 @@ def simulate(scenario: Scenario, on_step: StepCallback | None = None) -> Traject
         raise
 
     return record(n_rows)
+
+
+def leader_command(
+    leader: Leader,
+    q: np.ndarray,
+    x_d: np.ndarray,
+    t: float,
+    shape: tuple[int],
+    caps: list[float] | None,
+) -> tuple[np.ndarray, bool]:
+    """The leader's command of one step, checked and kept to its speed caps.
+
+    Args:
+        leader: The leader.
+        q: The configuration (nq,).
+        x_d: The target (m,) [m].
+        t: The time [s].
+        shape: ``(l,)``, the leader's tangent size.
+        caps: The velocity limit of each leader coordinate, or ``None``
+            (:attr:`pinfollow.Scenario.leader_speed_limit`).
+
+    Returns:
+        The command (l,), and whether the caps scaled it down.
+
+    Raises:
+        PinfollowError: The leader did not return l real numbers.
+    """
+    u = leader.command(q, x_d, t)
+    if not (type(u) is np.ndarray and u.shape == shape):
+        u = _leader_command(leader, u, shape)
+    if caps is not None:
+        scale = _speed_scale(u, caps)
+        if scale < 1.0:
+            return u * scale, True
+    return u, False
 
 
 def _leader_command(leader: object, u: object, shape: tuple[int]) -> np.ndarray:

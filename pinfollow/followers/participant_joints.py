@@ -26,6 +26,10 @@ class ParticipantJoints(Follower):
     centralized follower.
     """
 
+    #: It carries out the participant's plan, made with the target (a device's follower
+    #: could not: :mod:`pinfollow.bridge` refuses such a follower).
+    knows_target = True
+
     def __init__(
         self,
         model: pin.Model,
