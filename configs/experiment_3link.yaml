@@ -7,6 +7,7 @@
 # reach starting where the last ended. The paper lists no target coordinates.
 # `pinfollow experiment` runs this config under the conditions HC, FE, SS, PC, PC-S, PC-N.
 name: experiment_3link
+description: "section V: the paper's experiment, a simulated participant on the 3-link arm, 28 targets of 6 s (for pinfollow experiment)"
 model:
   urdf: ../urdf/sagittal_arm.urdf
 partition:

@@ -8,6 +8,7 @@
 #
 # Targets: 0.35-0.58 m from the shoulder, inside the sphere the palm sweeps with the
 # device's elbow at its start angle (0.60 m).
+description: "the 3-D human with pinfollow's transhumeral prosthesis (urdf/transhumeral_prosthesis.urdf) on the upper arm; the device's elbow follows"
 model:
   urdf: example-robot-data:human
   base_placement: {xyz: [0.0, 0.0, 1.05], rpy: [1.5707963267948966, 0.0, 0.0]}

@@ -9,6 +9,7 @@
 # The targets lie in front of the chest at 0.26-0.50 m from the shoulder, inside the
 # sphere the hand sweeps with the elbow held at its start angle (0.55 m): without the
 # elbow's help, the trunk must lean to reach them.
+description: "the default: example-robot-data's 3-D human, trunk + right arm lead, the elbow follows, six targets in front of the chest"
 model:
   urdf: example-robot-data:human
   base_placement: {xyz: [0.0, 0.0, 1.05], rpy: [1.5707963267948966, 0.0, 0.0]}

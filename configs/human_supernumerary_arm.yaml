@@ -8,6 +8,7 @@
 # above the floor; x forward, y left, z up). The Z1 stands on the plate 0.14 m in front of
 # and 0.05 m above the thorax origin, its own z axis along the trunk (rpy = [-pi/2, 0, 0]
 # maps its z to the thorax's y, up the trunk).
+description: "a Z1 arm mounted on the chest: the trunk leads, the robot follows (fig. 1b)"
 model:
   urdf: example-robot-data:human
   base_placement: {xyz: [0.0, 0.0, 1.05], rpy: [1.5707963267948966, 0.0, 0.0]}

@@ -10,6 +10,7 @@
 # stalled_at_leader_singularity = 1 in metrics.json and says so on stdout; the same
 # config with `--set follower.type=centralized` reaches the target.
 name: leader_singularity
+description: "the 3-link arm started at a leader singularity: a stall, reported by the conditioning metrics"
 model:
   urdf: ../urdf/sagittal_arm.urdf
 partition:

@@ -2,6 +2,7 @@
 # v_L = -1.2 (x - 1), k = 1 (q_hat_dot = [-k q_L, 0]), q_L(0) = 0.5, q_F(0) = 0.1, v_F(0) = 0.
 # W = diag(1, w_F); the paper varies w_F (fig. 2) and does not give alpha (10 here).
 name: paper_1d
+description: "section III: two prismatic joints on one axis"
 model:
   urdf: ../urdf/prismatic_1d.urdf
 partition:

@@ -5,6 +5,7 @@
 # this section; 10 satisfies alpha > gamma and alpha > max(K).
 # With gamma = 0.1 the task error decays as exp(-0.1 t): 80 s brings it below 1 mm.
 name: paper_3link
+description: "section IV: the 3-link sagittal arm, W = diag(1, .1, .5)"
 model:
   urdf: ../urdf/sagittal_arm.urdf
 partition:

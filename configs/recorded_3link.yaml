@@ -6,6 +6,7 @@
 # trajectory.csv is also a valid recording). The leader joints start at the recording's
 # first sample and follow it in open loop; only the follower reacts.
 name: recorded_3link
+description: "a recorded leader (recording_example.csv, bundled) replayed through the intent-filter follower"
 model:
   urdf: ../urdf/sagittal_arm.urdf
 partition:

@@ -3,6 +3,7 @@
 # K = diag(2, .2, 0), q_hat = [0, -2.7, 0]. The model-based leader reaches four targets
 # in front of the body, 6 s each, with gamma = 1.
 name: sagittal_reach
+description: "the 3-link arm with the experiment's settings (section V), four targets"
 model:
   urdf: ../urdf/sagittal_arm.urdf
 partition:

@@ -3,6 +3,7 @@
 # the task is the position of the tool flange (tool0). The wrist moves the flange through
 # the wrist offsets only, so it is a weak but real helper; it has no posture of its own,
 # while the base joints prefer their start posture.
+description: "any URDF: the UR5's first three joints lead, its wrist follows"
 model:
   urdf: example-robot-data:ur5
 partition:

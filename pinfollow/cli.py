@@ -57,7 +57,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     run = sub.add_parser("run", help="run one scenario headless and write its outputs")
-    run.add_argument("config", nargs="?", help="YAML config (default: the bundled default run)")
+    run.add_argument(
+        "config",
+        nargs="?",
+        help="YAML config, or a bundled config's name (default: human_prosthetic_elbow)",
+    )
     run.add_argument("--out", help="output folder (default: runs/<config name>)")
     run.add_argument(
         "--set",
@@ -68,6 +72,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="override a config key by dotted path, e.g. --set follower.alpha=20",
     )
     run.add_argument("--no-plot", action="store_true", help="skip trajectory.png")
+    run.add_argument(
+        "--jit",
+        action="store_true",
+        help="use the compiled kernels (numba, the [fast] extra): pays for a long run only",
+    )
     _add_view_options(run)
     run.add_argument(
         "--view", action="store_true", help="watch the run in the browser as it computes [viz]"
@@ -75,12 +84,15 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(run)
 
     check = sub.add_parser("check", help="validate a config and its model without running")
-    check.add_argument("config", help="YAML config")
+    check.add_argument("config", help="YAML config, or a bundled config's name")
     check.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     _add_common(check)
 
     models = sub.add_parser("models", help="list the models a config can name as model.urdf")
     _add_common(models)
+
+    configs = sub.add_parser("configs", help="list the bundled configs, runnable by name")
+    _add_common(configs)
 
     view = sub.add_parser("view", help="replay a saved run in the browser [viz]")
     view.add_argument("run_dir", help="a folder written by 'pinfollow run --out'")
@@ -105,7 +117,7 @@ def _add_view_options(p: argparse.ArgumentParser) -> None:
 
 def _add_sweep(sub: argparse._SubParsersAction) -> None:
     sweep = sub.add_parser("sweep", help="run the Cartesian product of config overrides")
-    sweep.add_argument("config", help="YAML config")
+    sweep.add_argument("config", help="YAML config, or a bundled config's name")
     sweep.add_argument(
         "--grid",
         action="append",
@@ -144,9 +156,10 @@ def _add_experiment(sub: argparse._SubParsersAction) -> None:
 
 
 def _config_path(arg: str | None) -> Path:
-    from .config import DEFAULT_CONFIG
+    """The config file of an argument: a path, a bundled config's name, or the default."""
+    from .bundled import default_config, resolve_config
 
-    return Path(arg) if arg else DEFAULT_CONFIG
+    return resolve_config(arg) if arg else default_config()
 
 
 def write_partial(folder: RunFolder, exc: BaseException) -> bool:
@@ -204,9 +217,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     The folder is written as one unit (:class:`~pinfollow.runfolder.RunFolder`): it holds
     the new run once complete, or the steps done marked incomplete when the run failed.
     """
+    from . import kernels
     from .config import dump_config, load_config
     from .loop import simulate
 
+    kernels.use_compiled(args.jit)  # a single run: the plain path unless asked
     path = _config_path(args.config)
     out = Path(args.out) if args.out else Path("runs") / path.stem
     check_writable_folder(out, "--out", RUN_FILES)
@@ -250,11 +265,11 @@ def _write_outputs(
     plot: bool,
 ) -> None:
     """trajectory.csv, metrics.json and (with ``plot``) trajectory.png into the run folder."""
-    from .plotting import plot_trajectory
-
     traj.write_csv(folder.file("trajectory.csv"))
     write_json(folder.file("metrics.json"), metrics)
     if plot:
+        from .plotting import plot_trajectory  # matplotlib: only when a plot is drawn
+
         plot_trajectory(
             traj,
             folder.file("trajectory.png"),
@@ -286,9 +301,11 @@ def _report_run(scenario: Scenario, traj: Trajectory, metrics: dict, path: Path)
 
 def cmd_check(args: argparse.Namespace) -> int:
     """``pinfollow check``: build the scenario (model, names, values) without running it."""
+    from . import kernels
     from .config import load_config
     from .reach import reach_bound
 
+    kernels.use_compiled(False)  # nothing is run: no kernel to load
     path = _config_path(args.config)
     s = load_config(path, args.overrides)
     model = s.robot.model
@@ -339,10 +356,21 @@ def cmd_models(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_configs(args: argparse.Namespace) -> int:
+    """``pinfollow configs``: the bundled configs, by name, with their descriptions."""
+    from .config.catalog import bundled_configs, format_config_list
+
+    print(format_config_list(bundled_configs()))
+    return 0
+
+
 def cmd_view(args: argparse.Namespace) -> int:
     """``pinfollow view``: replay a run directory in the browser, or export it as HTML."""
+    from . import kernels
     from .runfolder import check_complete
     from .viz import view_run
+
+    kernels.use_compiled(False)  # a replay: no kernel to load
 
     run_dir = Path(args.run_dir)
     if not run_dir.is_dir():
@@ -436,6 +464,7 @@ COMMANDS = {
     "run": cmd_run,
     "check": cmd_check,
     "models": cmd_models,
+    "configs": cmd_configs,
     "view": cmd_view,
     "sweep": cmd_sweep,
     "experiment": cmd_experiment,
@@ -452,6 +481,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"warning: {message}", file=sys.stderr)
 
     warnings.showwarning = show_warning
+    from . import kernels
+
+    jit = kernels.compiled_wanted()  # a command may switch it off (run, check, view)
     try:
         return COMMANDS[args.command](args)
     except PinfollowError as exc:
@@ -466,6 +498,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
+    finally:
+        kernels.use_compiled(jit)  # as it was: main() may be called in a longer process
 
 
 if __name__ == "__main__":

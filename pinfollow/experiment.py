@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from .bundled import resolve_config
 from .config import apply_overrides, follower_class
 from .errors import ConfigError, PinfollowError
 from .files import atomic_open
@@ -111,18 +112,21 @@ def percent_of_hc(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def _participant_base(cfg: Mapping[str, Any]) -> Participant:
+def _participant_base(cfg: Mapping[str, Any], file: str | None) -> Participant:
+    """The config's median participant (``leader.participant``), the others drawn around it."""
     lead = cfg.get("leader") or {}
-    if lead.get("type") != "simulated-human":
+    if not isinstance(lead, Mapping) or lead.get("type") != "simulated-human":
+        got = lead.get("type", "paper") if isinstance(lead, Mapping) else lead
         raise ConfigError(
             "the experiment needs a simulated participant: set leader.type: simulated-human "
-            f"(got {lead.get('type', 'paper')!r})",
+            f"(got {got!r}; the bundled config 'experiment_3link' is one)",
             key="leader.type",
+            file=file,
         )
     try:
         return Participant.from_mapping(lead.get("participant") or {})
     except PinfollowError as exc:
-        raise ConfigError(str(exc), key="leader.participant") from None
+        raise ConfigError(str(exc), key="leader.participant", file=file) from None
 
 
 def own_condition(
@@ -194,7 +198,7 @@ def run_experiment(
     """
     start = time.perf_counter()
     cfg, base = read_config_source(config, base_dir)
-    file = None if isinstance(config, Mapping) else str(config)
+    file = None if isinstance(config, Mapping) else str(resolve_config(config))
     # overrides first: they may change the median participant the others are drawn around
     cfg = apply_overrides(cfg, overrides, file=file)
     table: dict[str, dict[str, Any]] = {c: dict(o) for c, o in CONDITIONS.items()}
@@ -214,7 +218,7 @@ def run_experiment(
             f"conditions must include HC and be among {', '.join(table)}; got "
             f"{', '.join(conditions)}"
         )
-    people = draw_participants(participants, seed, _participant_base(cfg), spread)
+    people = draw_participants(participants, seed, _participant_base(cfg, file), spread)
     points = [
         {**table[c], "leader.participant": p.to_mapping()} for c in conditions for p in people
     ]

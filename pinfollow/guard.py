@@ -208,9 +208,10 @@ class Guard(Controller):
         observed: Limits of the active joints (leader then follower), for the derived
             bound on ‖ẋ‖, or ``None`` for no derived bound. (The range check of ``q``
             uses ``limits``: the follower's own joints; the leader is only observed.)
-        fast: Use the compiled tick (:mod:`pinfollow.kernels`): ``None`` when numba is
-            installed and the task has at most 3 dimensions, ``False`` never (every tick
-            takes :meth:`step_reference`), ``True`` or raise.
+        fast: Use the compiled tick (:mod:`pinfollow.kernels`): ``None`` when the
+            compiled path is on (:func:`pinfollow.kernels.enabled`) and the task has at
+            most 3 dimensions, ``False`` never (every tick takes :meth:`step_reference`),
+            ``True`` whenever numba is installed, or raise.
 
     Attributes:
         follower: The follower it guards.
@@ -302,7 +303,7 @@ class Guard(Controller):
         """The compiled tick's arrays, or ``None`` (every tick takes the plain path)."""
         if fast is False:
             return None
-        if not kernels.AVAILABLE or self._m > 3:
+        if self._m > 3 or not (kernels.load() if fast else kernels.enabled()):
             if fast:
                 raise PinfollowError("the guard's compiled path needs numba and m <= 3")
             return None

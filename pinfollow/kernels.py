@@ -18,39 +18,133 @@ grows with the number of arguments). Where each field lies is written once, in a
 :func:`guard_layout`): the int buffer's header holds every array field's start, so the
 kernels read ``fbuf[ibuf[I_INV_W] : ...]`` and no offset is computed by hand.
 
+**When the kernels are compiled** (the JIT policy, ``docs/performance.md``). Importing this
+module imports nothing but NumPy: the kernels are plain functions until the first agent
+asks for its compiled tick (:func:`enabled`), which imports numba and compiles them (or
+loads them from numba's on-disk cache). Whether agents ask is one process-wide switch,
+:func:`use_compiled`: on by default (a sweep, an experiment, a real-time loop — anything
+that runs many ticks), turned off by ``pinfollow run``, ``check`` and ``view`` (one run of
+a few thousand steps is faster on the plain path than numba's import and cache load, and
+much faster than a first compile). ``PINFOLLOW_NO_JIT=1`` turns the kernels off for the
+whole process. Where numba has no writable cache folder (a read-only installation and no
+writable home, as in many containers), the kernels are compiled in memory instead.
+
 The plain code is the reference; ``tests/test_kernels.py`` (``tests/test_guard_fast.py``
 for the guard) checks that both give the same numbers to 1e-12.
-Set ``PINFOLLOW_NO_JIT=1`` to switch the kernels off.
 
 This module depends on NumPy (and numba) only: its callers hand it plain arrays.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import os
-from collections.abc import Mapping, Sequence
+import threading
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
-try:  # without numba (or with PINFOLLOW_NO_JIT=1) the plain NumPy path runs
-    if os.environ.get("PINFOLLOW_NO_JIT"):
-        raise ImportError("disabled by PINFOLLOW_NO_JIT")
-    from numba import njit
+#: numba is installed and ``PINFOLLOW_NO_JIT`` is not set: the kernels can be compiled.
+#: (Found without importing numba, which only :func:`enabled` does.)
+AVAILABLE = not os.environ.get("PINFOLLOW_NO_JIT") and importlib.util.find_spec("numba") is not None
 
-    AVAILABLE = True
-except ImportError:  # pragma: no cover - exercised when numba is absent
-    AVAILABLE = False
+_F = TypeVar("_F", bound=Callable[..., Any])
+#: The kernels by name, as plain Python functions (compiled by :func:`load`).
+_PLAIN: dict[str, Callable[..., Any]] = {}
+_lock = threading.Lock()
+#: Process-wide switch of :func:`use_compiled`.
+_wanted = True
+#: ``None`` before :func:`load`; then whether the kernels are compiled.
+_loaded: bool | None = None
+#: What :func:`load` found (for :func:`status`).
+_how = "not loaded"
 
-    def njit(*args, **kwargs):  # type: ignore[no-redef]
-        """Stand-in decorator: the functions stay plain Python."""
 
-        def wrap(fn):
-            return fn
+def kernel(fn: _F) -> _F:
+    """Mark ``fn`` as a kernel: compiled by :func:`load`, a plain function until then."""
+    _PLAIN[fn.__name__] = fn
+    return fn
 
-        return wrap(args[0]) if args and callable(args[0]) else wrap
+
+def use_compiled(flag: bool) -> bool:
+    """Switch the compiled kernels on or off for agents built from now on, in this process.
+
+    Agents built with ``fast=None`` (the default) follow this switch; ``fast=True`` asks for
+    the kernels anyway. ``pinfollow run``, ``check`` and ``view`` switch it off (a single
+    run takes the plain path); sweeps, experiments and the Python API leave it on.
+
+    Returns:
+        The switch as it was (to put it back).
+    """
+    global _wanted
+    previous, _wanted = _wanted, bool(flag)
+    return previous
+
+
+def compiled_wanted() -> bool:
+    """The switch of :func:`use_compiled` (whether numba is installed or not)."""
+    return _wanted
+
+
+def enabled() -> bool:
+    """Whether agents built now (``fast=None``) take the compiled path; loads the kernels."""
+    return _wanted and load()
+
+
+def load() -> bool:
+    """Compile the kernels (import numba, wrap each kernel), once per process.
+
+    Each kernel is compiled on its first call, or read from numba's on-disk cache. Where
+    numba finds no writable cache folder (it raises "cannot cache function ...: no locator
+    available" for a read-only installation without a writable home or
+    ``NUMBA_CACHE_DIR``), the kernels are compiled without the cache, in memory.
+
+    Returns:
+        ``True`` when the kernels are compiled; ``False`` without numba, with
+        ``PINFOLLOW_NO_JIT`` set, or when numba cannot be imported (the plain path then
+        runs; :func:`status` says why).
+    """
+    global _loaded, _how
+    if _loaded is not None:
+        return _loaded
+    with _lock:
+        if _loaded is not None:
+            return _loaded
+        if not AVAILABLE:
+            _loaded = False
+            _how = (
+                "plain NumPy (PINFOLLOW_NO_JIT is set)"
+                if os.environ.get("PINFOLLOW_NO_JIT")
+                else 'plain NumPy (numba is not installed: pip install "pinfollow[fast]")'
+            )
+            return False
+        try:
+            import numba
+        except Exception as exc:  # a broken numba install: the plain path runs
+            _loaded = False
+            _how = f"plain NumPy (numba cannot be imported: {type(exc).__name__}: {exc})"
+            return False
+        try:
+            compiled = {name: numba.njit(cache=True)(fn) for name, fn in _PLAIN.items()}
+            _how = f"compiled (numba {numba.__version__}, on-disk cache)"
+        except RuntimeError:  # "cannot cache function ...: no locator available"
+            compiled = {name: numba.njit(cache=False)(fn) for name, fn in _PLAIN.items()}
+            _how = f"compiled (numba {numba.__version__}, no writable cache: compiled in memory)"
+        # the kernels call each other through this module's globals: numba resolves them
+        # when it compiles a caller, so every name must be a compiled kernel by then
+        globals().update(compiled)
+        _loaded = True
+        return True
+
+
+def status() -> str:
+    """How the kernels run in this process (``"compiled (numba 0.61, on-disk cache)"`` ...)."""
+    if not _wanted and _loaded is None:
+        return "plain NumPy (switched off: pinfollow.kernels.use_compiled(False))"
+    return _how
 
 
 #: Status codes of the kernels.
@@ -59,7 +153,7 @@ SINGULAR = 1  # exactly singular and undamped: the caller falls back to the plai
 BAD_MEASUREMENT = 2
 
 
-@njit(cache=True)
+@kernel
 def smallest_eigenvalue_sym(A: np.ndarray, m: int) -> float:
     """Smallest eigenvalue of a symmetric m × m matrix, m ≤ 3 (closed forms)."""
     if m == 1:
@@ -87,7 +181,7 @@ def smallest_eigenvalue_sym(A: np.ndarray, m: int) -> float:
     return qm + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
 
 
-@njit(cache=True)
+@kernel
 def solve_task(
     J6: np.ndarray,
     rows: np.ndarray,
@@ -350,7 +444,7 @@ def make_plan(
         alpha: α of the intent filter (followers) [1/s].
         use_synergy: Whether the estimate is updated (followers).
     """
-    if not AVAILABLE or rows.size > 3:
+    if rows.size > 3 or not load():
         return None
     m, n, nsel = rows.size, cols.size, sel.size
     floats, ints = tick_layout(m, n, nsel)
@@ -381,7 +475,7 @@ def make_plan(
     return TickPlan(fbuf, ibuf, hat_mode, np.zeros(nsel), np.zeros(m), floats, ints)
 
 
-@njit(cache=True)
+@kernel
 def task_step(J6: np.ndarray, q: np.ndarray, v: np.ndarray, fbuf: np.ndarray, ibuf: np.ndarray,
               out: np.ndarray) -> int:  # fmt: skip
     """Eq. 4 for one agent: ``out = [J# v + N q̂̇]_sel`` at ``q`` (packed arguments)."""
@@ -405,7 +499,7 @@ def task_step(J6: np.ndarray, q: np.ndarray, v: np.ndarray, fbuf: np.ndarray, ib
     )
 
 
-@njit(cache=True)
+@kernel
 def intent_filter_step(J6: np.ndarray, q: np.ndarray, xdot: np.ndarray, observed: bool,
                        dt: float, v_F: np.ndarray, fbuf: np.ndarray, ibuf: np.ndarray,
                        out: np.ndarray) -> int:  # fmt: skip
@@ -438,7 +532,7 @@ def intent_filter_step(J6: np.ndarray, q: np.ndarray, xdot: np.ndarray, observed
     return task_step(J6, q, v_F, fbuf, ibuf, out)
 
 
-@njit(cache=True)
+@kernel
 def reach_step(J6: np.ndarray, position: np.ndarray, q: np.ndarray, x_d: np.ndarray, gain: float,
                v: np.ndarray, fbuf: np.ndarray, ibuf: np.ndarray, out: np.ndarray) -> int:  # fmt: skip
     """An agent that knows the task: ``v = −γ (x − x_d)`` (eq. 2), then :func:`task_step`.
@@ -529,7 +623,7 @@ GUARD_NEAR_LEADER = 8
 GUARD_NEAR_TASK = 16
 
 
-@njit(cache=True)
+@kernel
 def guard_measure(J6: np.ndarray, q: np.ndarray, xdot: np.ndarray, dt: float, gf: np.ndarray,
                   gi: np.ndarray, rec: np.ndarray) -> int:  # fmt: skip
     """The guard's checks and records of one tick with an observed ``ẋ`` (packed arguments).
@@ -622,7 +716,7 @@ def guard_measure(J6: np.ndarray, q: np.ndarray, xdot: np.ndarray, dt: float, gf
     return flags
 
 
-@njit(cache=True)
+@kernel
 def guard_command(u: np.ndarray, gf: np.ndarray, gi: np.ndarray) -> int:
     """``GUARD_OK`` when the command ``u`` (n_f,) is finite and within ``[lo, hi]``.
 
@@ -643,7 +737,7 @@ def guard_command(u: np.ndarray, gf: np.ndarray, gi: np.ndarray) -> int:
     return GUARD_OK
 
 
-@njit(cache=True)
+@kernel
 def guarded_intent_step(J6: np.ndarray, q: np.ndarray, xdot: np.ndarray, dt: float,
                         gf: np.ndarray, gi: np.ndarray, rec: np.ndarray, v_F: np.ndarray,
                         fbuf: np.ndarray, ibuf: np.ndarray, out: np.ndarray) -> int:  # fmt: skip

@@ -21,12 +21,14 @@ def compiled_plan(
     *,
     alpha: float = 0.0,
     use_synergy: bool = False,
+    require: bool = False,
 ) -> kernels.TickPlan | None:
     """The compiled tick of an agent (:func:`pinfollow.kernels.make_plan`), or ``None``.
 
-    The kernels apply when numba is installed, the weights are positive and finite (zero
-    and infinite weights take the KKT path of :class:`~pinfollow.inverse.WeightedInverse`)
-    and m ≤ 3.
+    The kernels apply when the compiled path is on (:func:`pinfollow.kernels.enabled`;
+    with ``require``, whenever numba is installed), the weights are positive and finite
+    (zero and infinite weights take the KKT path of
+    :class:`~pinfollow.inverse.WeightedInverse`) and m ≤ 3.
 
     Args:
         inverse: The agent's weighted inverse (weights over ``cols``, damping).
@@ -36,8 +38,12 @@ def compiled_plan(
         posture: The posture term, or ``None`` for none.
         alpha: α of the intent filter (followers) [1/s].
         use_synergy: Whether the estimate is updated (followers).
+        require: Compile the kernels even where :func:`pinfollow.kernels.use_compiled`
+            switched them off (an agent built with ``fast=True``).
     """
-    if not kernels.AVAILABLE or inverse.zero or not inverse.all_moving or rows.size > 3:
+    if inverse.zero or not inverse.all_moving or rows.size > 3:
+        return None
+    if not (kernels.load() if require else kernels.enabled()):
         return None
     if posture is None:
         hat_mode = kernels.HAT_NONE

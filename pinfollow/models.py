@@ -17,12 +17,11 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from .bundled import urdf_dir
 from .errors import ModelError, suggest
 
-#: Folder of the models that ship with pinfollow.
-BUNDLED_URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
-if not BUNDLED_URDF_DIR.is_dir():  # installed as a wheel: the data package pinfollow.urdf
-    BUNDLED_URDF_DIR = Path(__file__).resolve().parent / "urdf"
+#: Folder of the models that ship with pinfollow (the data package ``pinfollow.urdf``).
+BUNDLED_URDF_DIR = urdf_dir()
 
 #: Environment variable naming example-robot-data's ``robots`` folder.
 ENV_EXAMPLE_ROBOT_DATA = "PINFOLLOW_EXAMPLE_ROBOT_DATA"

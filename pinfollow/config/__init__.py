@@ -20,6 +20,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from ..bundled import default_config, resolve_config
 from ..memory import memory_problem, row_floats
 from ..scenario import Scenario
 from .agents import (
@@ -68,12 +69,9 @@ __all__ = [
     "read_yaml",
 ]
 
-_PACKAGE = Path(__file__).resolve().parent.parent
 #: The default scenario of ``pinfollow run`` without a config: the 3-D human reaching with
-#: a prosthetic elbow.
-DEFAULT_CONFIG = _PACKAGE.parent / "configs" / "human_prosthetic_elbow.yaml"
-if not DEFAULT_CONFIG.is_file():  # installed as a wheel
-    DEFAULT_CONFIG = _PACKAGE / "configs" / "human_prosthetic_elbow.yaml"
+#: a prosthetic elbow (a bundled config, :mod:`pinfollow.bundled`).
+DEFAULT_CONFIG = default_config()
 
 
 def load_config(
@@ -85,14 +83,16 @@ def load_config(
     """Read a YAML config and build its scenario.
 
     Args:
-        path: The config file.
+        path: The config file, or the name of a bundled config (``"paper_3link"``:
+            :func:`pinfollow.bundled.resolve_config`).
         overrides: Dotted-key overrides (``{"follower.alpha": 20}`` or ``["follower.alpha=20"]``).
         with_visuals: Also load the visual model (for the viewer).
 
     Raises:
-        ConfigError: The file cannot be read, or any invalid value.
+        ConfigError: The file cannot be read (or is no file and no bundled config), or
+            any invalid value.
     """
-    path = Path(path)
+    path = resolve_config(path)
     cfg = apply_overrides(read_yaml(path), overrides, file=str(path))
     return build_scenario(cfg, base_dir=path.parent, source=path, with_visuals=with_visuals)
 

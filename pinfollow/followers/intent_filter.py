@@ -23,7 +23,6 @@ _F64 = np.dtype(np.float64)
 _ND = np.ndarray
 _frame_jacobian = pin.computeFrameJacobian
 _LWA = pin.LOCAL_WORLD_ALIGNED
-_intent_filter_step = kernels.intent_filter_step
 _OK, _HAT_GIVEN = kernels.OK, kernels.HAT_GIVEN
 
 #: Default α [1/s].
@@ -77,7 +76,8 @@ class IntentFilterFollower(Follower):
         damping: Damping near singular tasks.
         v_F0: Initial estimate (m,) [m/s].
         fast: Use the compiled kernel (:mod:`pinfollow.kernels`): ``None`` when it
-            applies and numba is installed, ``False`` never, ``True`` or raise.
+            applies and the compiled path is on (:func:`pinfollow.kernels.enabled`),
+            ``False`` never, ``True`` whenever numba is installed, or raise.
 
     Attributes:
         compiled: The compiled tick's plan, or ``None`` (the plain NumPy path).
@@ -140,7 +140,7 @@ class IntentFilterFollower(Follower):
             self.inverse, self.task.axis_index, self._active,
             np.arange(self.partition.n_leader, self.partition.n_active),
             self.posture if self.use_nullspace else None,
-            alpha=self.alpha, use_synergy=self.use_synergy,
+            alpha=self.alpha, use_synergy=self.use_synergy, require=bool(fast),
         )  # fmt: skip
         if plan is None and fast:
             raise PinfollowError(
@@ -225,7 +225,7 @@ class IntentFilterFollower(Follower):
         if plan.hat_mode == _HAT_GIVEN:
             plan.set_hat(self.posture.velocity(q)[self._active])
         observed = xdot is not None
-        status = _intent_filter_step(
+        status = kernels.intent_filter_step(
             J6, q, xdot if observed else plan.zeros_m, observed, dt, self.v_F,
             plan.fbuf, plan.ibuf, plan.out,
         )  # fmt: skip

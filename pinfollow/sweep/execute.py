@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ..bundled import resolve_config
 from ..errors import ConfigError, PinfollowError
 from ..files import write_text
 from .grid import Grid, expand_grid, parse_grid
@@ -100,12 +101,15 @@ class SweepResult:
 def read_config_source(
     config: str | os.PathLike[str] | Mapping[str, Any], base_dir: Any
 ) -> tuple[dict, str]:
-    """A config file or mapping → (the mapping, the folder its relative paths resolve against)."""
+    """A config file or mapping → (the mapping, the folder its relative paths resolve against).
+
+    A file may be given by a bundled config's name (:func:`pinfollow.bundled.resolve_config`).
+    """
     from ..config import read_yaml
 
     if isinstance(config, Mapping):
         return dict(config), str(Path(base_dir) if base_dir is not None else Path.cwd())
-    path = Path(config)
+    path = resolve_config(config)
     return read_yaml(path), str(path.resolve().parent)
 
 
@@ -216,7 +220,7 @@ def run_points(
         columns: Override keys shown in ``results.csv`` (default: the keys of the points).
     """
     cfg, base = read_config_source(config, base_dir)
-    file = None if isinstance(config, Mapping) else str(config)
+    file = None if isinstance(config, Mapping) else str(resolve_config(config))
     points = [dict(p) for p in points]
     if validate:
         validate_points(cfg, base, points, file)

@@ -1,0 +1,1 @@
+"""The bundled configs (data package ``pinfollow.configs``): ``pinfollow configs`` lists them."""

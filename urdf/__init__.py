@@ -1,0 +1,1 @@
+"""The bundled URDF models (data package ``pinfollow.urdf``): ``pinfollow models`` lists them."""
