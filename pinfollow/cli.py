@@ -284,12 +284,16 @@ def _report_run(scenario: Scenario, traj: Trajectory, metrics: dict, path: Path)
     print(
         f"{path}: {len(traj)} steps of {scenario.dt:g} s, follower {scenario.config['follower']['type']}"
     )
-    for key in ("final_error", "distance_error", "time_to_reach", "path_deviation"):
-        print(f"  {key:16s} {metrics[key]:.6g}")
-    for name in scenario.partition.leader_names:
-        for key in (f"mean_abs_q.{name}", f"mean_abs_qdot.{name}"):
-            if key in metrics:
-                print(f"  {key:16s} {metrics[key]:.6g}")
+    rows = [(key, "") for key in ("final_error", "distance_error", "time_to_reach", "path_deviation")]
+    part = scenario.partition
+    for role, names in (("leader", part.leader_names), ("follower", part.follower_names)):
+        for name in names:  # a joint of several coordinates has one figure per coordinate
+            for kind in ("mean_abs_q", "mean_abs_qdot"):
+                own = f"{kind}.{name}"
+                rows += [(k, role) for k in metrics if k == own or k.startswith(own + ".")]
+    width = max(len(key) for key, _ in rows)
+    for key, role in rows:
+        print(f"  {key:{width}s} {metrics[key]:.6g}" + (f"  ({role})" if role else ""))
     _report_safety(traj, metrics)
     if scenario.out_of_reach:
         shown = ", ".join(str(i) for i in scenario.out_of_reach)

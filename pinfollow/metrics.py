@@ -5,6 +5,8 @@ tolerance (:data:`REACH_TOLERANCE`, 0.02 m):
 
 * ``mean_abs_q.<joint>`` = (1/T)∫|q| dt, ``mean_abs_qdot.<joint>`` = (1/T)∫|q̇| dt
   (the paper's "hip utilization" is the hip's ``mean_abs_q``; its table prints the q̇ form);
+  a continuous joint's ``q`` is its angle in (−π, π] (:meth:`Trajectory.positions`), a
+  joint of several coordinates (a free flyer) gets one figure per coordinate;
 * ``distance_error`` = (1/T)∫‖e‖ dt;
 * ``time_to_reach`` = (1/G)∫[‖e‖ > δ] dt (time outside the tolerance, per target);
 * ``path_deviation`` = (1/T)∫‖ẋ − (ẋᵀe/‖e‖²) e‖ dt (zero where ‖e‖ = 0);
@@ -63,8 +65,9 @@ def compute_metrics(
         "time_to_reach": float((err[body] > delta).sum() * dt / n_targets),
         "path_deviation": float(orthogonal_velocity(traj.xdot[body], e[body]).sum() * dt / T),
     }
-    for i, col in enumerate(traj.q_names):
-        out[f"mean_abs_q.{col[2:]}"] = float(np.abs(traj.q[body, i]).sum() * dt / T)
+    names, positions = traj.positions()  # a continuous joint by its angle
+    for i, col in enumerate(names):
+        out[f"mean_abs_q.{col[2:]}"] = float(np.abs(positions[body, i]).sum() * dt / T)
     for i, col in enumerate(traj.qdot_names):
         out[f"mean_abs_qdot.{col[5:]}"] = float(np.abs(traj.qdot[body, i]).sum() * dt / T)
     threshold = traj.info.get("singular_threshold")

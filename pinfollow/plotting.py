@@ -26,7 +26,9 @@ def plot_trajectory(
 ) -> Path:
     """Write a four-panel figure: task position vs target, error, joint positions, velocities.
 
-    Leader joints are drawn solid, follower joints dashed, other joints dotted.
+    The error panel has two axes: ‖x − x_d‖ [m] on the left, the intent estimate ‖v_F‖
+    [m/s] on the right. Leader joints are drawn solid, follower joints dashed, other
+    joints dotted; a continuous joint is drawn by its angle (unwrapped over time).
     """
     path = Path(path)
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True, constrained_layout=True)
@@ -41,12 +43,18 @@ def plot_trajectory(
 
     ax = axes[0, 1]
     err = np.linalg.norm(traj.x - traj.x_d, axis=1)
-    ax.semilogy(t, np.where(err > 0, err, np.nan), color="k", label="‖x − x_d‖")
+    (err_line,) = ax.semilogy(t, np.where(err > 0, err, np.nan), color="k", label="‖x − x_d‖ [m]")
+    ax.set_ylabel("task error ‖x − x_d‖ [m]")
+    # the estimate is a velocity: its own axis, on the right
+    speed = ax.twinx()
     vf = np.linalg.norm(traj.v_F, axis=1)
-    ax.semilogy(t, np.where(vf > 0, vf, np.nan), color="tab:purple", lw=1, label="‖v_F‖ [m/s]")
-    ax.set_ylabel("task error [m]")
+    (vf_line,) = speed.semilogy(
+        t, np.where(vf > 0, vf, np.nan), color="tab:purple", lw=1, label="‖v_F‖ [m/s]"
+    )
+    speed.set_ylabel("intent estimate ‖v_F‖ [m/s]", color="tab:purple")
+    speed.tick_params(axis="y", colors="tab:purple")
     ax.set_title("task error and intent estimate")
-    ax.legend(loc="best", fontsize=8)
+    ax.legend(handles=[err_line, vf_line], loc="best", fontsize=8)
 
     def style(col: str) -> str:
         joint = col.split(".", 1)[1]
@@ -57,8 +65,9 @@ def plot_trajectory(
             return "--"
         return ":"
 
+    q_names, positions = traj.positions(unwrap=True)  # continuous joints by their angle
     for ax, data, names, label in (
-        (axes[1, 0], traj.q, traj.q_names, "joint position [rad or m]"),
+        (axes[1, 0], positions, q_names, "joint position [rad or m]"),
         (axes[1, 1], traj.qdot, traj.qdot_names, "joint velocity [rad/s or m/s]"),
     ):
         shown = [i for i, c in enumerate(names) if style(c) != ":" or not (leader or follower)]

@@ -4,6 +4,14 @@ The CSV layout is a contract (one row per step ``k``, ``t_k = k·dt``; columns `
 ``q.<joint>``, ``qdot.<joint>``, ``x.<axis>``, ``xdot.<axis>``, ``vF.<axis>``,
 ``xd.<axis>``; a joint with several coordinates gets ``q.<joint>.<i>``). ``qdot``, ``xdot``
 and ``vF`` on row ``k`` are the values used over the step from ``t_k`` to ``t_{k+1}``.
+
+A continuous joint (a revolute joint without limits) has two configuration coordinates in
+Pinocchio, ``(cos θ, sin θ)``, and one velocity. Its angle ``θ = atan2(sin, cos)`` in
+(−π, π] [rad] is what a user reads: the CSV gives it as the joint's own column
+``q.<joint>``, followed by the coordinates ``q.<joint>.0``, ``q.<joint>.1`` (what a replay
+needs), and the metrics, the console summary and the plot show the angle
+(:meth:`Trajectory.positions`). :meth:`Trajectory.read_csv` reads files with or without the
+angle column.
 """
 
 from __future__ import annotations
@@ -36,6 +44,26 @@ def coordinate_names(model: pin.Model, prefix: str, tangent: bool) -> list[str]:
         else:
             names.extend(f"{prefix}.{name}.{i}" for i in range(n))
     return names
+
+
+def angle_joints(q_names: list[str], qdot_names: list[str]) -> dict[str, tuple[int, int]]:
+    """The continuous joints of a record: name → positions of ``cos θ``, ``sin θ`` in ``q``.
+
+    A joint is continuous when it has exactly two configuration coordinates
+    (``q.<joint>.0``, ``q.<joint>.1``) and one velocity (``qdot.<joint>``): of Pinocchio's
+    joints only the unbounded revolute ones have that shape.
+    """
+    index = {name: i for i, name in enumerate(q_names)}
+    velocities = set(qdot_names)
+    out = {}
+    for name, i in index.items():
+        if not name.endswith(".0"):
+            continue
+        joint = name[len("q.") : -len(".0")]
+        j = index.get(f"q.{joint}.1")
+        if j is not None and f"q.{joint}.2" not in index and f"qdot.{joint}" in velocities:
+            out[joint] = (i, j)
+    return out
 
 
 @dataclass
@@ -79,17 +107,62 @@ class Trajectory:
         """The time step [s] (0 for a run of one step)."""
         return float(self.t[1] - self.t[0]) if len(self) > 1 else 0.0
 
+    def positions(self, unwrap: bool = False) -> tuple[list[str], np.ndarray]:
+        """Joint positions as a user reads them: one column per coordinate, angles for continuous joints.
+
+        A continuous joint's two coordinates ``(cos θ, sin θ)`` become its angle
+        ``θ = atan2(sin θ, cos θ)`` [rad], named ``q.<joint>``; every other coordinate is
+        kept as it is. The angle lies in (−π, π]; with ``unwrap`` it is made continuous in
+        time instead (``numpy.unwrap``: for a plot of a joint that turns past ±π).
+
+        Returns:
+            The column names and the values (K, columns).
+        """
+        angles = angle_joints(self.q_names, self.qdot_names)
+        if not angles:
+            return list(self.q_names), self.q
+        cos_index = {i: (joint, j) for joint, (i, j) in angles.items()}
+        sin_index = {j for _, j in angles.values()}
+        names, columns = [], []
+        for i, name in enumerate(self.q_names):
+            if i in cos_index:
+                joint, j = cos_index[i]
+                theta = np.arctan2(self.q[:, j], self.q[:, i])
+                names.append(f"q.{joint}")
+                columns.append(np.unwrap(theta) if unwrap and len(theta) else theta)
+            elif i not in sin_index:
+                names.append(name)
+                columns.append(self.q[:, i])
+        return names, np.column_stack(columns) if columns else np.zeros((len(self), 0))
+
+    def _q_columns(self) -> tuple[list[str], list[np.ndarray]]:
+        """The CSV's configuration columns: each continuous joint's angle before its coordinates."""
+        angles = angle_joints(self.q_names, self.qdot_names)
+        cos_index = {i: (joint, j) for joint, (i, j) in angles.items()}
+        names: list[str] = []
+        columns: list[np.ndarray] = []
+        for i, name in enumerate(self.q_names):
+            if i in cos_index:
+                joint, j = cos_index[i]
+                names.append(f"q.{joint}")
+                columns.append(np.arctan2(self.q[:, j], self.q[:, i]))
+            names.append(name)
+            columns.append(self.q[:, i])
+        return names, columns
+
     def columns(self) -> list[str]:
         """CSV column names, in the contract's order."""
         ax = self.axes
-        cols = ["t", *self.q_names, *self.qdot_names]
+        cols = ["t", *self._q_columns()[0], *self.qdot_names]
         for prefix in ("x", "xdot", "vF", "xd"):
             cols += [f"{prefix}.{a}" for a in ax]
         return cols + list(self.extra)
 
     def table(self) -> np.ndarray:
         """All columns as one (K, C) array, in :meth:`columns` order."""
-        parts = [self.t[:, None], self.q, self.qdot, self.x, self.xdot, self.v_F, self.x_d]
+        q_cols = self._q_columns()[1]
+        q = np.column_stack(q_cols) if q_cols else self.q
+        parts = [self.t[:, None], q, self.qdot, self.x, self.xdot, self.v_F, self.x_d]
         parts += [np.asarray(v, dtype=float)[:, None] for v in self.extra.values()]
         return np.hstack(parts)
 
@@ -148,6 +221,9 @@ class Trajectory:
             )
         q_names, qdot_names = group("q"), group("qdot")
         known = {"t", *q_names, *qdot_names}
+        # a continuous joint's angle column is computed from its two coordinates
+        derived = {f"q.{joint}" for joint in angle_joints(q_names, qdot_names)}
+        q_names = [name for name in q_names if name not in derived]
         for prefix in ("x", "xdot", "vF", "xd"):
             names = [f"{prefix}.{a}" for a in axes]
             missing = [n for n in names if n not in col]

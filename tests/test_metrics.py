@@ -1,4 +1,4 @@
-"""The paper's metrics (SPEC "Metrics") against values computed by hand."""
+"""The paper's metrics (docs/metrics.md) against values computed by hand."""
 
 from __future__ import annotations
 
@@ -100,3 +100,50 @@ def test_metrics_of_a_run_match_its_record():
     assert m["distance_error"] == pytest.approx(e[:-1].mean(), rel=1e-12)
     assert m["path_deviation"] == pytest.approx(0.0, abs=1e-15)  # 1-D: no orthogonal part
     assert m["mean_abs_q.q_L"] == pytest.approx(np.abs(traj.q[:-1, 0]).mean(), rel=1e-12)
+
+
+def _documented_keys() -> set[str]:
+    """The first column of every table of docs/metrics.md."""
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parent.parent / "docs" / "metrics.md").read_text()
+    return {m.group(1) for m in re.finditer(r"^\| `([^`]+)` \|", text, flags=re.M)}
+
+
+def _pattern(key: str) -> str:
+    for kind in ("mean_abs_qdot", "mean_abs_q"):
+        if key.startswith(kind + "."):
+            return f"{kind}.<joint>"
+    return key
+
+
+def test_every_key_metrics_json_can_hold_is_documented(tmp_path, capsys):
+    """Real runs that produce every key: a stall, a target out of reach, a failed run, a reference."""
+    import json
+
+    from conftest import CONFIGS
+
+    from pinfollow.cli import main
+    from pinfollow.sweep.reference import reference_errors
+
+    produced: set[str] = set()
+    stall = pf.simulate(pf.load_config(CONFIGS / "leader_singularity.yaml"))
+    m = stall.metrics()
+    assert m["stalled_at_leader_singularity"] == 1.0 and "stall_time" in m
+    produced |= set(m)
+    far = tmp_path / "far"
+    assert main(["run", "paper_3link", "--no-plot", "--out", str(far),
+                 "--set", "task.targets=[[10, 10]]", "--set", "simulation.duration=1"]) == 0  # fmt: skip
+    produced |= set(json.loads((far / "metrics.json").read_text()))
+    failed = tmp_path / "failed"
+    assert main(["run", "paper_3link", "--no-plot", "--out", str(failed),
+                 "--set", "simulation.duration=0.5", "--set", "guard.max_task_speed=0.01"]) == 2  # fmt: skip
+    produced |= set(json.loads((failed / "metrics.json").read_text()))
+    s = pf.load_config("paper_1d", {"simulation.duration": 0.2})
+    produced |= set(reference_errors(pf.simulate(s), pf.simulate(s), s))
+    capsys.readouterr()
+    keys = {_pattern(k) for k in produced}
+    documented = _documented_keys()
+    assert keys - documented == set(), "keys a run writes that docs/metrics.md lacks"
+    assert documented - keys == set(), "rows of docs/metrics.md that no run writes"
