@@ -1,4 +1,4 @@
-# A real failure mode of the method (SPEC, Appendix): a stall at a leader singularity.
+# A real failure mode of the method (docs/method.md, Appendix): a stall at a leader singularity.
 # The 3-link sagittal arm starts with its hand on the line through the hip and the
 # shoulder (shoulder -0.5 rad, elbow bent so that the hand is back over the hip:
 # elbow = asin(0.3 sin 0.5 / 0.25) + 0.5). There the leader's columns of J are parallel

@@ -92,6 +92,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(models)
 
     configs = sub.add_parser("configs", help="list the bundled configs, runnable by name")
+    configs.add_argument(
+        "name",
+        nargs="?",
+        help="print this bundled config's YAML (to start your own: pinfollow configs NAME > my.yaml)",
+    )
     _add_common(configs)
 
     view = sub.add_parser("view", help="replay a saved run in the browser [viz]")
@@ -284,7 +289,9 @@ def _report_run(scenario: Scenario, traj: Trajectory, metrics: dict, path: Path)
     print(
         f"{path}: {len(traj)} steps of {scenario.dt:g} s, follower {scenario.config['follower']['type']}"
     )
-    rows = [(key, "") for key in ("final_error", "distance_error", "time_to_reach", "path_deviation")]
+    rows = [
+        (key, "") for key in ("final_error", "distance_error", "time_to_reach", "path_deviation")
+    ]
     part = scenario.partition
     for role, names in (("leader", part.leader_names), ("follower", part.follower_names)):
         for name in names:  # a joint of several coordinates has one figure per coordinate
@@ -361,10 +368,17 @@ def cmd_models(args: argparse.Namespace) -> int:
 
 
 def cmd_configs(args: argparse.Namespace) -> int:
-    """``pinfollow configs``: the bundled configs, by name, with their descriptions."""
-    from .config.catalog import bundled_configs, format_config_list
+    """``pinfollow configs [NAME]``: the bundled configs with their descriptions, or one's YAML.
 
-    print(format_config_list(bundled_configs()))
+    A printed config names its model and data by name or by an absolute path, so a copy of
+    it (``pinfollow configs ur5_base_leader > my.yaml``) runs from any folder.
+    """
+    from .config.catalog import bundled_configs, format_config_list, portable_text
+
+    if args.name is None:
+        print(format_config_list(bundled_configs()))
+    else:
+        print(portable_text(args.name), end="")
     return 0
 
 

@@ -3,8 +3,9 @@
 The guard (:mod:`pinfollow.guard`) records per step ``sigma_leader`` = σ_min(J_L W_L⁻¹ J_Lᵀ)
 and ``sigma_task`` = σ_min(J W⁻¹ Jᵀ). Near a leader singularity (σ_L → 0) the leader
 cannot move the task along the singular direction, so the follower's estimate, driven by
-``ẋ`` (eq. 6 line 3), loses its drive there: the run can stall (SPEC, Appendix). This
-module finds that failure in a recorded trajectory instead of hiding it.
+``ẋ`` (eq. 6 line 3), loses its drive there: the run can stall (docs/method.md, "Theory
+to test against"). This module finds that failure in a recorded trajectory instead of
+hiding it.
 
 A target *stalled at a leader singularity* when, over the last ``window`` seconds of its
 hold, the error stayed above δ and σ_L was below the threshold for at least half of

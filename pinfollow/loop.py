@@ -1,4 +1,4 @@
-"""The kinematic loop (SPEC "Discretisation"): observe, command, integrate, record.
+"""The kinematic loop (docs/method.md, "Discretisation"): observe, command, integrate, record.
 
 At step ``k`` (``t_k = k·dt``)::
 

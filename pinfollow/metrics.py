@@ -1,4 +1,4 @@
-"""The paper's metrics (section V; SPEC "Metrics") and errors against a reference run.
+"""The paper's metrics (section V; docs/metrics.md) and errors against a reference run.
 
 For a run of duration ``T`` over ``G`` targets, with ``e = x − x_d`` and ``δ`` the reach
 tolerance (:data:`REACH_TOLERANCE`, 0.02 m):

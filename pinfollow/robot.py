@@ -9,6 +9,7 @@ the parser said why, the reason.
 from __future__ import annotations
 
 import contextlib
+import difflib
 import os
 import re
 import tempfile
@@ -23,7 +24,13 @@ import pinocchio as pin
 from .errors import ModelError, UnknownJointError
 from .frames import disambiguate_frames
 from .meshes import check_geometry_paths, check_mesh_files, mesh_roots
-from .models import BUNDLED_URDF_DIR, package_dirs_for, resolve_named_model
+from .models import (
+    BUNDLED_URDF_DIR,
+    EXAMPLE_ROBOT_DATA_DIST,
+    EXAMPLE_ROBOT_DATA_MODELS,
+    package_dirs_for,
+    resolve_named_model,
+)
 from .placement import place_base
 from .urdf_check import check_urdf_file
 
@@ -165,9 +172,17 @@ def resolve_urdf_path(
     if path.suffix == "" and (BUNDLED_URDF_DIR / f"{text}.urdf").is_file():
         return (BUNDLED_URDF_DIR / f"{text}.urdf").resolve()
     if path.exists():
-        raise ModelError(f"{path}: is not a file")
+        raise ModelError(f"{path.resolve()}: is not a file")
     bundled = sorted(p.stem for p in BUNDLED_URDF_DIR.glob("*.urdf"))
-    raise ModelError(f"{path}: URDF file not found. Bundled models: {', '.join(bundled)}")
+    erd = list(EXAMPLE_ROBOT_DATA_MODELS)
+    named = {n: n for n in bundled} | {n: f"{EXAMPLE_ROBOT_DATA_DIST}:{n}" for n in erd}
+    close = difflib.get_close_matches(path.stem, list(named), n=3, cutoff=0.5)
+    hint = f" Did you mean {' or '.join(repr(named[c]) for c in close)}?" if close else ""
+    raise ModelError(
+        f"{text}: URDF file not found (looked for {path.resolve()}).{hint} Models a config can "
+        f"name: {', '.join(bundled)} (bundled); {EXAMPLE_ROBOT_DATA_DIST}:NAME with NAME one of "
+        f"{', '.join(erd)} ('pinfollow models' lists them with their files)"
+    )
 
 
 def load_robot(

@@ -251,5 +251,5 @@ class Trajectory:
     def metrics(
         self, delta: float = REACH_TOLERANCE, n_targets: int | None = None
     ) -> dict[str, float]:
-        """The paper's metrics of this run (SPEC "Metrics"); see :mod:`pinfollow.metrics`."""
+        """The paper's metrics of this run (docs/metrics.md); see :mod:`pinfollow.metrics`."""
         return compute_metrics(self, delta=delta, n_targets=n_targets)

@@ -72,7 +72,9 @@ def measure(python: Path, repeat: int, work: Path, first: bool) -> dict[str, flo
         figures["run"].append(wall(run, work, env))
         if has_numba:
             figures["run --jit"].append(wall([*run, "--jit"], work, env))
-        figures["run + plot"].append(wall([pinfollow, "run", "paper_3link", "--out", out], work, env))
+        figures["run + plot"].append(
+            wall([pinfollow, "run", "paper_3link", "--out", out], work, env)
+        )
     got.update({k: statistics.median(v) for k, v in figures.items()})
     return got
 
@@ -84,7 +86,9 @@ def report(got: dict[str, float], what: str) -> str:
     targets = {"run": "≤ 4×", "first run": "≤ 6×"}
     for key in ("baseline", "import", "run", "first run", "run --jit", "run + plot"):
         if key in got:
-            lines.append(f"| {key} | {got[key]:.2f} | {got[key] / base:.1f}× | {targets.get(key, '')} |")
+            lines.append(
+                f"| {key} | {got[key]:.2f} | {got[key] / base:.1f}× | {targets.get(key, '')} |"
+            )
     return "\n".join(lines)
 
 

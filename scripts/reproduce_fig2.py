@@ -3,9 +3,11 @@
 Panels: (a) x(t), (b) q_L(t), (c) q_F(t) for several w_F and the centralized solution
 (w_F = 0, v_F = v_L); (d) the trade-off: task error and null-space error vs w_F; (e) the
 mismatch: joint error vs centralized when the leader and the follower assume different
-w_F. Writes docs/fig2.png and prints the numbers quoted in docs/reproduction.md.
+w_F.
+Writes runs/fig2.png (``--out docs/`` refreshes the docs' figure) and prints the numbers
+quoted in docs/reproduction.md.
 
-    python scripts/reproduce_fig2.py [--jobs 2] [--runs runs/fig2] [--png docs/fig2.png]
+    python scripts/reproduce_fig2.py [--jobs 2] [--runs runs/fig2] [--out runs/]
 """
 
 from __future__ import annotations
@@ -30,12 +32,23 @@ TRADEOFF = [float(v) for v in np.round(np.logspace(-2, 2, 17), 4)]
 MISMATCH = [0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0]
 
 
-def main() -> None:
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line: ``--out`` is the folder of fig2.png (``runs/`` unless asked)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--runs", default=str(ROOT / "runs" / "fig2"))
-    ap.add_argument("--png", default=str(ROOT / "docs" / "fig2.png"))
-    args = ap.parse_args()
+    ap.add_argument("--runs", default=str(ROOT / "runs" / "fig2"), help="the sweeps' runs")
+    ap.add_argument(
+        "--out",
+        default=str(ROOT / "runs"),
+        help="folder of fig2.png (default runs/; --out docs/ refreshes the docs' figure)",
+    )
+    args = ap.parse_args(argv)
+    args.png = str(Path(args.out) / "fig2.png")
+    return args
+
+
+def main() -> None:
+    args = parse_args()
 
     ref = pf.simulate(pf.load_config(CONFIG, CENTRALIZED))
     runs = {w: pf.simulate(pf.load_config(CONFIG, {"weights.q_F": w})) for w in SHOWN}

@@ -3,9 +3,10 @@
 (b) joint trajectories of the centralized solution, W = diag(1, .1, .05), against the
 leader-follower controller, W = diag(1, .1, .5); (c) the mismatch: joint error vs the
 centralized solution when the leader and the follower assume different elbow weights w_F.
-Writes docs/fig3.png and prints the numbers quoted in docs/reproduction.md.
+Writes runs/fig3.png (``--out docs/`` refreshes the docs' figure) and prints the numbers
+quoted in docs/reproduction.md.
 
-    python scripts/reproduce_fig3.py [--jobs 2] [--runs runs/fig3] [--png docs/fig3.png]
+    python scripts/reproduce_fig3.py [--jobs 2] [--runs runs/fig3] [--out runs/]
 """
 
 from __future__ import annotations
@@ -30,12 +31,23 @@ MISMATCH = [0.05, 0.1, 0.2, 0.4, 0.8, 1.6]
 JOINTS = ["hip", "shoulder", "elbow"]
 
 
-def main() -> None:
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line: ``--out`` is the folder of fig3.png (``runs/`` unless asked)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--runs", default=str(ROOT / "runs" / "fig3"))
-    ap.add_argument("--png", default=str(ROOT / "docs" / "fig3.png"))
-    args = ap.parse_args()
+    ap.add_argument("--runs", default=str(ROOT / "runs" / "fig3"), help="the sweeps' runs")
+    ap.add_argument(
+        "--out",
+        default=str(ROOT / "runs"),
+        help="folder of fig3.png (default runs/; --out docs/ refreshes the docs' figure)",
+    )
+    args = ap.parse_args(argv)
+    args.png = str(Path(args.out) / "fig3.png")
+    return args
+
+
+def main() -> None:
+    args = parse_args()
 
     ref = pf.simulate(pf.load_config(CONFIG, CENTRALIZED))
     lf = pf.simulate(pf.load_config(CONFIG))

@@ -39,6 +39,12 @@ ROWS = (
     ("linear-synergy", "aware"),
     ("intent-filter", "paper"),
 )
+#: The table's header and alignment rows (the README's trunk table has the same).
+HEADER = (
+    "| follower | leader assumes | trunk Σ mean\\|q\\| [rad] | follower Σ mean\\|q\\| [rad] "
+    "| final error [m] | distance error [m] |",
+    "|---|---|---:|---:|---:|---:|",
+)
 
 
 def trunk_row(
@@ -69,11 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
     print(f"Trunk use for `{args.config}` (sums over the trunk joints {', '.join(TRUNK)}):\n")
-    print(
-        "| follower | leader assumes | trunk Σ mean\\|q\\| [rad] | follower Σ mean\\|q\\| [rad] "
-        "| final error [m] | distance error [m] |"
-    )
-    print("|---|---|---:|---:|---:|---:|")
+    print("\n".join(HEADER))
     synergy = yaml.safe_load(args.synergy) if args.synergy else None
     for follower, assumes in ROWS:
         row = trunk_row(args.config, follower, assumes, synergy)

@@ -33,7 +33,7 @@ ARM_URDF = URDF / "sagittal_arm.urdf"
 PRISMATIC_URDF = URDF / "prismatic_1d.urdf"
 CONTINUOUS_URDF = DATA / "continuous_arm.urdf"
 
-#: Link lengths of the sagittal arm (SPEC "3-link").
+#: Link lengths of the sagittal arm (docs/method.md, "Models of the paper").
 ARM_LENGTHS = np.array([0.6, 0.3, 0.25])
 
 
@@ -99,7 +99,7 @@ def random_configuration(model: pin.Model, rng: np.random.Generator, scale: floa
 
 
 def arm_forward(q: np.ndarray) -> np.ndarray:
-    """Hand position (x, z) of the sagittal arm from the SPEC's closed form."""
+    """Hand position (x, z) of the sagittal arm: the closed form of docs/method.md ("Models")."""
     phi = np.cumsum(q)
     return np.array([-(ARM_LENGTHS * np.sin(phi)).sum(), (ARM_LENGTHS * np.cos(phi)).sum()])
 

@@ -135,3 +135,32 @@ def test_overrides_of_the_participant_reach_every_run(tmp_path):
     hip_a = [r["mean_abs_q.hip"] for r in a.rows]
     hip_b = [r["mean_abs_q.hip"] for r in b.rows]
     assert hip_a != hip_b
+
+
+def test_a_config_without_a_simulated_participant_names_the_file(tmp_path, capsys):
+    from pinfollow import bundled
+
+    path = bundled.configs_dir() / "paper_3link.yaml"
+    with pytest.raises(ConfigError) as info:
+        run_experiment("paper_3link", participants=2, out=tmp_path / "e")
+    assert info.value.file == str(path) and info.value.key == "leader.type"
+    assert main(["experiment", str(path), "--out", str(tmp_path / "e")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(
+        f"error: {path}: leader.type: the experiment needs a simulated participant"
+    )
+    assert not (tmp_path / "e").exists()
+
+
+def test_the_figure_scripts_write_to_runs_unless_asked():
+    import importlib.util
+
+    root = Path(__file__).resolve().parent.parent
+    for n in (2, 3):
+        spec = importlib.util.spec_from_file_location(
+            f"fig{n}", root / "scripts" / f"reproduce_fig{n}.py"
+        )
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        assert module.parse_args([]).png == str(root / "runs" / f"fig{n}.png")
+        assert module.parse_args(["--out", "docs/"]).png == str(Path("docs") / f"fig{n}.png")

@@ -14,7 +14,7 @@ GAMMA, K, X_D = 1.2, 1.0, 1.0
 
 
 def eq8_euler(w_leader: float, w_follower: float, alpha: float, dt: float, n: int):
-    """Eq. 8 stepped with the SPEC's explicit Euler: rows q_L, q_F, qdot_L, qdot_F, v_F.
+    """Eq. 8 stepped with docs/method.md's explicit Euler: rows q_L, q_F, qdot_L, qdot_F, v_F.
 
     Each agent uses lambda = 1/(1 + w_F) from its own assumption of w_F. The follower
     commands with v_F,k, built from the velocity observed over step k-1.

@@ -58,7 +58,7 @@ def test_leader_is_eq6_line1(paper_run):
 
 
 def test_loop_records_the_discretisation(paper_run):
-    """Row k holds the velocities used from t_k to t_k+1 (SPEC "Discretisation")."""
+    """Row k holds the velocities used from t_k to t_k+1 (docs/method.md, "Discretisation")."""
     traj = paper_run
     dt = 0.01
     assert len(traj) == 8001

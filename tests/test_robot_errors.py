@@ -54,6 +54,19 @@ def test_missing_file(tmp_path) -> None:
         load_robot(tmp_path / "nope.urdf")
 
 
+def test_a_model_not_found_shows_where_it_was_looked_for_and_what_can_be_named(tmp_path):
+    (tmp_path / "configs").mkdir()
+    with pytest.raises(ModelError) as info:
+        load_robot("../urdf/sagital_arm.urdf", base_dir=tmp_path / "configs")
+    message = str(info.value)
+    assert message.startswith("../urdf/sagital_arm.urdf: URDF file not found (looked for ")
+    assert f"(looked for {tmp_path.resolve() / 'urdf' / 'sagital_arm.urdf'})" in message  # resolved
+    assert "Did you mean 'sagittal_arm'" in message
+    assert "example-robot-data:NAME with NAME one of human, ur3, ur5" in message
+    with pytest.raises(ModelError, match="Did you mean 'example-robot-data:ur5'"):
+        load_robot("ur6.urdf", base_dir=tmp_path)
+
+
 def test_malformed_xml(tmp_path) -> None:
     path = tmp_path / "malformed.urdf"
     path.write_text(TEMPLATE.format(c_link="", j1_type="revolute", axis="1 0 0", extra="")[:-30])

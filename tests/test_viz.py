@@ -5,7 +5,9 @@ from __future__ import annotations
 import base64
 import json
 import math
+import os
 import re
+import shutil
 import subprocess
 import sys
 import threading
@@ -265,7 +267,22 @@ def test_missing_meshcat_gives_install_hint(run_dir):
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True
     ).stdout
-    assert out.startswith("ERR") and "pip install 'pinfollow[viz]'" in out
+    # a checkout (this repository): the editable install, run in the checkout
+    assert out.startswith("ERR") and f'pip install -e ".[viz]" (in {ROOT})' in out
+
+
+def test_the_install_hint_outside_a_checkout_names_the_package(tmp_path):
+    site = tmp_path / "site"
+    shutil.copytree(
+        ROOT / "pinfollow", site / "pinfollow", ignore=shutil.ignore_patterns("__pycache__")
+    )
+    shutil.copytree(ROOT / "configs", site / "pinfollow" / "configs")
+    shutil.copytree(ROOT / "urdf", site / "pinfollow" / "urdf")
+    code = "from pinfollow.viz import INSTALL_HINT; print(INSTALL_HINT)"
+    env = {**os.environ, "PYTHONPATH": str(site), "PINFOLLOW_NO_JIT": "1"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=tmp_path, env=env, check=True).stdout  # fmt: skip
+    assert out.strip() == 'pip install "pinfollow[viz]"'
 
 
 def test_core_does_not_import_meshcat():

@@ -1,6 +1,7 @@
 """MeshCat viewer: live view of a run, replay of a saved run, self-contained HTML export.
 
-Needs the optional ``viz`` extra (``pip install 'pinfollow[viz]'``); everything else of
+Needs the optional ``viz`` extra (``pip install "pinfollow[viz]"``, or ``pip install -e
+".[viz]"`` in a checkout); everything else of
 pinfollow works without it. Importing this package does not import meshcat: the
 functions below do, and raise :class:`ViewerUnavailableError` with the install command
 when it is missing.
