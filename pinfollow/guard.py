@@ -59,7 +59,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from . import kernels
+from . import kernels, smallmath
 from .conditioning import DEFAULT_STALL_WINDOW
 from .controller import Controller
 from .errors import MeasurementError, PinfollowError
@@ -268,6 +268,10 @@ class Guard(Controller):
         self._record = np.full(len(self.diagnostic_names), np.nan)
         self._zero = np.zeros(self._n_f)
         self.compiled = self._compiled_plan(fast)
+        # without the compiled tick, the common tick on Python floats (tasks of m <= 3)
+        self._plain_args = (
+            self._plain_tick_args() if self.compiled is None and fast is None else None
+        )
         # what the compiled tick reads, in one tuple: each Python call and attribute lookup
         # is a sizeable part of a tick here. The last entry: the follower's own compiled
         # tick (its declared hook), run inside the guard's kernel.
@@ -388,6 +392,29 @@ class Guard(Controller):
             raise MeasurementError(f"{name} must be {size} numbers; got shape {arr.shape}")
         return arr
 
+    def _plain_tick_args(self) -> tuple | None:
+        """What :meth:`_tick_plain` reads, as Python floats, or ``None`` for m > 3."""
+        if self._m > 3:
+            return None
+        s, lim = self.settings, self.limits
+        bounds = None
+        if lim is not None:
+            take, lower_in, upper_in = lim.bound_arrays()
+            # the same expressions as JointLimits.violations and velocity_bounds
+            lo_tol, hi_tol = lim.lower - s.range_tolerance, lim.upper + s.range_tolerance
+            bounds = tuple(
+                zip(
+                    take.tolist(), lo_tol.tolist(), hi_tol.tolist(), lower_in.tolist(),
+                    upper_in.tolist(), lim.velocity.tolist(), strict=True,
+                )
+            )  # fmt: skip
+        return (
+            (self._nq,), (self._m,), s.max_dt_factor * s.nominal_dt, s.nominal_dt, bounds,
+            self._inv_w.tolist(), self._n_l,
+            None if self._speeds is None else self._speeds.tolist(),
+            s.max_task_speed, s.task_speed_factor, s.singular_threshold,
+        )  # fmt: skip
+
     def step(self, q, xdot, dt, qdot=None):  # noqa: D102 (see Controller and the module docstring)
         args = self._tick_args
         if (
@@ -421,7 +448,114 @@ class Guard(Controller):
                 u = self._step_separate(plan, J6, q, xdot, dt, qdot)
             if u is not None:
                 return u
+            return self.step_reference(q, xdot, dt, qdot)
+        plain = self._plain_args  # no compiled tick: the common tick on floats
+        if (
+            plain is not None
+            and self._latched is None
+            and type(q) is np.ndarray
+            and type(xdot) is np.ndarray
+            and isinstance(dt, float)
+        ):
+            u = self._tick_plain(plain, q, xdot, float(dt), qdot)
+            if u is not None:
+                return u
         return self.step_reference(q, xdot, dt, qdot)
+
+    def _tick_plain(
+        self,
+        plain: tuple,
+        q: np.ndarray,
+        xdot: np.ndarray,
+        dt: float,
+        qdot: np.ndarray | None,
+    ) -> np.ndarray | None:
+        """The common tick on Python floats: what :meth:`step_reference` does for a tick without a fault.
+
+        The plain twin of the compiled tick (:func:`pinfollow.kernels.guard_measure` and
+        :func:`~pinfollow.kernels.guard_command`), for tasks of m ≤ 3 rows: the same
+        checks, records and bounds, with the small sums and the eigenvalues on floats
+        (:mod:`pinfollow.smallmath`) instead of a dozen NumPy calls of arrays of a few
+        numbers. A saturated or non-finite command is finished by the reference's own code.
+
+        Returns:
+            The command, or ``None`` when anything is off (a fault, an input of another
+            type or size): nothing was changed, and :meth:`step_reference` handles the tick.
+        """
+        (
+            q_shape,
+            x_shape,
+            limit_dt,
+            nominal_dt,
+            bounds,
+            inv_w,
+            n_l,
+            speeds,
+            max_speed,
+            factor,
+            eps,
+        ) = plain
+        if (
+            q.dtype is not _F64
+            or xdot.dtype is not _F64
+            or q.shape != q_shape
+            or xdot.shape != x_shape
+        ):
+            return None
+        if not 0.0 < dt <= limit_dt:  # NaN too
+            return None
+        qs, xs = q.tolist(), xdot.tolist()
+        # a sum is finite only if every term is (a huge finite one may overflow: the
+        # reference then decides)
+        if not (math.isfinite(sum(qs)) and math.isfinite(sum(xs))):
+            return None
+        if bounds is not None:
+            for i, lo_tol, hi_tol, _, _, _ in bounds:
+                if qs[i] < lo_tol or qs[i] > hi_tol:
+                    return None
+        J = self.kinematics.jacobian(q)
+        rows = J.tolist()
+        A_L, A = smallmath.grams(rows, inv_w, n_l)
+        sigma_L, sigma = smallmath.smallest_eigenvalue(A_L), smallmath.smallest_eigenvalue(A)
+        if max_speed is not None:
+            bound = max_speed
+        elif speeds is None:
+            bound = math.inf
+        else:
+            reach = 0.0
+            for j, v in enumerate(speeds):
+                col = 0.0
+                for row in rows:
+                    col += row[j] * row[j]
+                reach += math.sqrt(col) * v
+            # a chain at rest in a singular pose can still be measured moving a little
+            bound = factor * reach + 1e-3
+        if math.sqrt(sum(x * x for x in xs)) > bound:
+            return None
+        # a tick without a fault: recorded and counted as the reference does
+        rec = self._record
+        rec[:] = 0.0
+        rec[0], rec[1] = sigma_L, sigma
+        counts = self.counts
+        counts["near_singular_leader"] += int(sigma_L < eps)
+        counts["near_singular_task"] += int(sigma < eps)
+        self._ticks += 1
+        self._consecutive = 0
+        u = self._inner_step(q, xdot, dt, qdot, rec)
+        us = u.tolist()
+        if not math.isfinite(sum(us)):
+            return self._finish(q, J, u, dt, 0, rec)
+        if bounds is not None:
+            h = nominal_dt if nominal_dt > dt else dt
+            for (i, _, _, lower_in, upper_in, vel), uk in zip(bounds, us, strict=True):
+                qk = qs[i]
+                if not (
+                    min(max((lower_in - qk) / h, -vel), 0.0)
+                    <= uk
+                    <= min(max((upper_in - qk) / h, 0.0), vel)
+                ):
+                    return self._finish(q, J, u, dt, 0, rec)  # saturation: the reference limits it
+        return u
 
     def _after_fused(
         self,
@@ -538,7 +672,7 @@ class Guard(Controller):
 
         J = None
         if q_ok:
-            _, J = self.kinematics.evaluate(q)
+            J = self.kinematics.jacobian(q)
             self._conditioning(J, rec)
             if xdot_ok and xdot is not None:
                 bound = self._task_speed_bound(J)
@@ -598,7 +732,7 @@ class Guard(Controller):
         if limits is None:
             return u
         if J is None:
-            _, J = self.kinematics.evaluate(q)
+            J = self.kinematics.jacobian(q)
         return self._limit(limits, q, J, u, max(self.settings.nominal_dt, float(dt)), rec)
 
     def _fault(self, faults: int, why: list[str]) -> None:

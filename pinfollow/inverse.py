@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import smallmath
 from .errors import PinfollowError
 
 #: Default threshold ε on the smallest eigenvalue below which damping starts.
@@ -66,46 +67,19 @@ DEFAULT_DAMPING = Damping()
 
 def smallest_eigenvalue(A: np.ndarray) -> float:
     """Smallest eigenvalue of a small symmetric matrix (closed form for m ≤ 2)."""
-    m = A.shape[0]
-    if m == 1:
-        return float(A[0, 0])
-    if m == 2:
-        a, b, c = float(A[0, 0]), float(A[0, 1]), float(A[1, 1])
-        half_tr = 0.5 * (a + c)
-        return half_tr - math.sqrt(max(0.25 * (a - c) ** 2 + b * b, 0.0))
+    if A.shape[0] <= 3:
+        return smallmath.smallest_eigenvalue(A.tolist())
     return float(np.linalg.eigvalsh(A)[0])
 
 
 def solve_spd(A: np.ndarray, r: np.ndarray) -> np.ndarray:
     """Solve ``A y = r`` for a small symmetric positive definite ``A``.
 
-    m ≤ 2 in closed form (Cramer's rule on Python floats, no LAPACK call overhead),
-    m = 3 by an unrolled LDLᵀ factorisation (Cramer's rule loses about cond(A)² in
-    accuracy at m = 3, which ruins ``J N = 0`` for weight ratios of 1e4), larger with
-    ``np.linalg.solve``.
+    m ≤ 3 on Python floats (:func:`pinfollow.smallmath.solve_spd`: closed form for m ≤ 2,
+    an unrolled LDLᵀ factorisation for m = 3), larger with ``np.linalg.solve``.
     """
-    m = A.shape[0]
-    if m == 1:
-        return np.array([r[0] / A[0, 0]])
-    if m == 2:
-        a, b, c = float(A[0, 0]), float(A[0, 1]), float(A[1, 1])
-        r0, r1 = float(r[0]), float(r[1])
-        det = a * c - b * b
-        return np.array([(c * r0 - b * r1) / det, (a * r1 - b * r0) / det])
-    if m == 3:
-        (a, b, c), (_, d, e), (_, _, f) = A.tolist()
-        r0, r1, r2 = float(r[0]), float(r[1]), float(r[2])
-        # A = L D Lᵀ with L unit lower triangular (backward stable for SPD A)
-        l10, l20 = b / a, c / a
-        d1 = d - l10 * b
-        l21 = (e - l20 * b) / d1
-        d2 = f - l20 * c - l21 * l21 * d1
-        y1 = r1 - l10 * r0
-        y2 = r2 - l20 * r0 - l21 * y1
-        x2 = y2 / d2
-        x1 = y1 / d1 - l21 * x2
-        x0 = r0 / a - l10 * x1 - l20 * x2
-        return np.array([x0, x1, x2])
+    if A.shape[0] <= 3:
+        return np.array(smallmath.solve_spd(A.tolist(), np.asarray(r, dtype=float).tolist()))
     return np.linalg.solve(A, r)
 
 

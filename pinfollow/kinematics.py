@@ -98,6 +98,13 @@ class TaskKinematics:
         x = self.data.oMf[self.task.frame_id].translation[self._rows]
         return x, J6.take(self._flat).reshape(self._shape)
 
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """``J`` over the active joints (m × n) at ``q``: :meth:`evaluate` without the position."""
+        J6 = pin.computeFrameJacobian(
+            self.model, self.data, q, self.task.frame_id, pin.LOCAL_WORLD_ALIGNED
+        )
+        return J6.take(self._flat).reshape(self._shape)
+
     def reach_tick(
         self,
         plan: kernels.TickPlan,

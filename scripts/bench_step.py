@@ -16,6 +16,8 @@ Figures (median over >= 2000 calls after warm-up, timed in batches of 20 calls):
              limits, conditioning records)
   plain      the follower step without the compiled kernels (plain NumPy reference)
   loop       one whole simulated step (leader + follower + integrate + record)
+  plain loop the same on the plain path (kernels.use_compiled(False): a single
+             `pinfollow run`, or an install without numba)
   pink       pink's solve_ik (daqp) on the same robot: frame position + posture tasks
   trial      CPU time of a 168 s experiment trial (8400 steps at 50 Hz), 3-link arm
 """
@@ -124,6 +126,19 @@ def bench_model(name: str, path: Path, calls: int) -> dict[str, dict[str, float]
         traj = pf.simulate(short)
         runs.append((time.perf_counter_ns() - t0) / len(traj) / 1e3)
     out["loop"] = {"median_us": statistics.median(runs), "p95_us": max(runs)}
+    # the same on the plain path (a single `pinfollow run`: no numba)
+    previous = kernels.use_compiled(False)
+    try:
+        plain = pf.load_config(path, {"simulation.duration": calls * scenario.dt})
+        pf.simulate(plain)
+        runs = []
+        for _ in range(5):
+            t0 = time.perf_counter_ns()
+            traj = pf.simulate(plain)
+            runs.append((time.perf_counter_ns() - t0) / len(traj) / 1e3)
+    finally:
+        kernels.use_compiled(previous)
+    out["plain_loop"] = {"median_us": statistics.median(runs), "p95_us": max(runs)}
 
     pink_time = bench_pink(scenario, samples, calls)
     if pink_time is not None:
@@ -194,7 +209,7 @@ def machine() -> dict[str, str]:
         "python": platform.python_version(),
         "numpy": np.__version__,
         "pinocchio": pin.__version__,
-        "kernels": "numba" if kernels.AVAILABLE else "plain NumPy",
+        "kernels": kernels.status(),
     }
 
 
@@ -204,8 +219,9 @@ def report(results: dict) -> str:
         "machine: " + ", ".join(f"{k} {v}" for k, v in results["machine"].items()),
         "",
         "| model | baseline FK+J [µs] | follower step [µs] (× baseline) | guarded step [µs] (×) "
-        "| plain NumPy step [µs] (×) | whole loop step [µs] (×) | pink solve_ik [µs] (pink / follower) |",
-        "|---|---:|---:|---:|---:|---:|---:|",
+        "| plain NumPy step [µs] (×) | whole loop step [µs] (×) | plain loop step [µs] (×) "
+        "| pink solve_ik [µs] (pink / follower) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for name, r in results["models"].items():
         base = r["baseline"]["median_us"]
@@ -222,7 +238,7 @@ def report(results: dict) -> str:
             pink_cell = f"{p:.1f} ({p / r['follower']['median_us']:.0f}× slower)"
         lines.append(
             f"| {name} | {base:.2f} | {cell('follower')} | {cell('guarded')} | {cell('plain')} "
-            f"| {cell('loop')} | {pink_cell} |"
+            f"| {cell('loop')} | {cell('plain_loop')} | {pink_cell} |"
         )
     t = results["trial"]
     lines += [
@@ -261,10 +277,11 @@ def main() -> int:
     if args.compare:
         print(compare(*args.compare))
         return 0
-    results = {"machine": machine(), "models": {}}
+    results: dict = {"machine": {}, "models": {}}
     for name in args.models or MODELS:
         results["models"][name] = bench_model(name, MODELS[name], args.calls)
     results["trial"] = bench_trial()
+    results["machine"] = machine()  # after the runs: how the kernels ran
     print(report(results))
     if args.save:
         Path(args.save).write_text(json.dumps(results, indent=2) + "\n")

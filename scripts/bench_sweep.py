@@ -6,7 +6,8 @@ Runs the same sweep (a grid of leader × follower elbow weights on the 3-link ar
 by default) with one and with two worker processes, through the Python API, and reports
 the speed-up. Because a virtual machine's second core may be shared, it also measures, in
 the same run, the speed-up of two copies of a plain CPU-bound loop started together: the
-ceiling no process pool can pass here.
+ceiling no process pool can pass here. The time per run is also given as a multiple of a
+plain Python loop timed in the same run, to compare two versions of the code.
 """
 
 from __future__ import annotations
@@ -18,11 +19,15 @@ import tempfile
 import time
 from pathlib import Path
 
+from pinfollow import kernels
 from pinfollow.sweep import run_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "paper_3link.yaml"
 WEIGHTS = [0.05, 0.1, 0.2, 0.4, 0.8, 1.6, 3.2, 6.4]
+#: The unit of the per-run figure: a plain Python loop of this many additions, timed in the
+#: same run (so figures of two runs compare on a machine whose load changes).
+UNIT = 10_000_000
 
 
 def busy(n: int) -> float:
@@ -75,16 +80,18 @@ def main() -> int:
     values = ",".join(str(w) for w in WEIGHTS[: args.runs_per_axis])
     grid = [f"leader.weights.elbow={values}", f"follower.weights.elbow={values}"]
     sweep_seconds(1, grid[:1], 1.0)  # compile/load the kernels once in this process
-    serial, parallel, ceiling = [], [], []
+    serial, parallel, ceiling, unit = [], [], [], []
     for _ in range(args.repeat):
+        unit.append(busy(UNIT))
         serial.append(sweep_seconds(1, grid, args.duration))
         parallel.append(sweep_seconds(2, grid, args.duration))
         ceiling.append(two_process_ceiling())
     n = args.runs_per_axis**2
-    s, p = statistics.median(serial), statistics.median(parallel)
+    s, p, u = statistics.median(serial), statistics.median(parallel), statistics.median(unit)
     print(f"sweep of {n} runs of {args.duration:g} s (3-link arm), median of {args.repeat}:")
-    print(f"  1 worker  {s:6.2f} s")
+    print(f"  1 worker  {s:6.2f} s   {s / n / u:.2f}x a loop of {UNIT:,} additions per run")
     print(f"  2 workers {p:6.2f} s   speed-up {s / p:.2f}x")
+    print(f"  kernels: {kernels.status()}")
     print(
         f"two independent CPU-bound processes on this machine: speed-up {statistics.median(ceiling):.2f}x"
     )

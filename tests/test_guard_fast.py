@@ -1,4 +1,10 @@
-"""The guard's compiled tick gives the same runs as its plain reference (to 1e-12)."""
+"""The guard's common tick gives the same runs as its plain reference (to 1e-12).
+
+Two implementations of the common tick are held to the reference
+(:meth:`pinfollow.guard.Guard.step_reference`): the compiled one (numba, mode
+``compiled``) and the one on Python floats that runs without it (mode ``floats``: a single
+``pinfollow run``, an install without the ``fast`` extra).
+"""
 
 from __future__ import annotations
 
@@ -12,7 +18,16 @@ from pinfollow import kernels
 from pinfollow.guard import Guard
 
 ROOT = Path(__file__).resolve().parent.parent
-pytestmark = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba is not installed")
+NO_NUMBA = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba is not installed")
+
+
+@pytest.fixture(params=[pytest.param("compiled", marks=NO_NUMBA), "floats"])
+def mode(request):
+    """The common tick under test: compiled (numba) or on Python floats."""
+    previous = kernels.use_compiled(request.param == "compiled")
+    yield request.param
+    kernels.use_compiled(previous)
+
 
 SHORT = {"simulation.duration": 12.0}
 RUNS = [
@@ -50,12 +65,21 @@ def with_plain_guard(scenario: pf.Scenario) -> pf.Scenario:
     return scenario
 
 
-def run_pair(config: str, overrides: dict) -> tuple[pf.Trajectory, pf.Trajectory]:
-    """The same run with the compiled guard and with the plain one."""
+def assert_mode(guard: Guard, mode: str) -> None:
+    """The guard takes the common tick of ``mode``."""
+    assert isinstance(guard, Guard)
+    if mode == "compiled":
+        assert guard.compiled is not None
+    else:
+        assert guard.compiled is None and guard._plain_args is not None
+
+
+def run_pair(config: str, overrides: dict, mode: str) -> tuple[pf.Trajectory, pf.Trajectory]:
+    """The same run with the guard's common tick of ``mode`` and with the reference only."""
     fast = pf.load_config(ROOT / "configs" / config, overrides)
     plain = with_plain_guard(pf.load_config(ROOT / "configs" / config, overrides))
-    assert isinstance(fast.controller, Guard) and fast.controller.compiled is not None
-    assert plain.controller.compiled is None
+    assert_mode(fast.controller, mode)
+    assert plain.controller.compiled is None and plain.controller._plain_args is None
     return pf.simulate(fast), pf.simulate(plain)
 
 
@@ -71,29 +95,31 @@ def assert_same_run(a: pf.Trajectory, b: pf.Trajectory) -> None:
 
 
 @pytest.mark.parametrize(("config", "overrides"), RUNS)
-def test_runs_of_the_bundled_configs_agree(config: str, overrides: dict) -> None:
-    assert_same_run(*run_pair(config, overrides))
+def test_runs_of_the_bundled_configs_agree(config: str, overrides: dict, mode: str) -> None:
+    assert_same_run(*run_pair(config, overrides, mode))
 
 
 @pytest.mark.parametrize(("config", "overrides"), SATURATED)
-def test_saturated_runs_agree(config: str, overrides: dict) -> None:
-    a, b = run_pair(config, overrides)
+def test_saturated_runs_agree(config: str, overrides: dict, mode: str) -> None:
+    a, b = run_pair(config, overrides, mode)
     assert a.info["guard"]["saturated"] > 0  # the saturation path was taken
     assert_same_run(a, b)
 
 
 @pytest.mark.parametrize("ftype", FOLLOWERS)
-def test_runs_with_other_followers_agree(ftype: str) -> None:
-    """Followers without a fused tick: the guard's kernel around their own step."""
-    a, b = run_pair("sagittal_reach.yaml", {"follower.type": ftype, "limits.velocity.elbow": 0.5})
+def test_runs_with_other_followers_agree(ftype: str, mode: str) -> None:
+    """Followers without a fused tick: the guard's common tick around their own step."""
+    over = {"follower.type": ftype, "limits.velocity.elbow": 0.5}
+    a, b = run_pair("sagittal_reach.yaml", over, mode)
     assert_same_run(a, b)
 
 
-def test_run_with_a_linear_synergy_follower_agrees() -> None:
+def test_run_with_a_linear_synergy_follower_agrees(mode: str) -> None:
     over = {"follower.type": "linear-synergy", "limits.velocity.right_elbow_Z": 0.2}
-    assert_same_run(*run_pair("human_prosthetic_elbow.yaml", over))
+    assert_same_run(*run_pair("human_prosthetic_elbow.yaml", over, mode))
 
 
+@NO_NUMBA
 def test_the_fused_and_the_separate_tick_agree() -> None:
     """With the follower's kernel off, the guard's kernel wraps the follower's plain step."""
     cfg = ROOT / "configs" / "ur5_base_leader.yaml"
@@ -106,9 +132,9 @@ def test_the_fused_and_the_separate_tick_agree() -> None:
     assert_same_run(pf.simulate(fused), pf.simulate(separate))
 
 
-def test_near_singular_counts_agree() -> None:
+def test_near_singular_counts_agree(mode: str) -> None:
     """The leader-singularity demo: near-singular ticks counted alike."""
-    a, b = run_pair("leader_singularity.yaml", {"simulation.duration": 5.0})
+    a, b = run_pair("leader_singularity.yaml", {"simulation.duration": 5.0}, mode)
     assert a.info["guard"]["near_singular_leader"] > 0
     assert_same_run(a, b)
 
@@ -137,13 +163,14 @@ def faulty_stream(scenario: pf.Scenario, n: int, seed: int = 0):
         yield q, xdot, dt
 
 
-def test_faulty_streams_agree_tick_by_tick() -> None:
-    """Faults, their messages and counts, the latch: the compiled guard hands over exactly."""
+def test_faulty_streams_agree_tick_by_tick(mode: str) -> None:
+    """Faults, their messages and counts, the latch: the common tick hands over exactly."""
     over = {"guard.max_consecutive_faults": 1, "limits.velocity.elbow": 0.3}
     cfg = ROOT / "configs" / "sagittal_reach.yaml"
     fast = pf.load_config(cfg, over)
     plain = with_plain_guard(pf.load_config(cfg, over))
     f, p = fast.controller, plain.controller
+    assert_mode(f, mode)
     f.reset()
     p.reset()
     totals: dict[str, int] = {"raised": 0}
@@ -179,13 +206,14 @@ def test_faulty_streams_agree_tick_by_tick() -> None:
     )
 
 
+@NO_NUMBA
 def test_the_compiled_path_can_be_required() -> None:
     scenario = pf.load_config(ROOT / "configs" / "sagittal_reach.yaml")
     g = scenario.controller
     assert Guard(g.follower, g.settings, g.limits, g.observed, fast=True).compiled is not None
 
 
-def test_free_flyer_run_agrees(tmp_path) -> None:
+def test_free_flyer_run_agrees(tmp_path, mode: str) -> None:
     """A posture velocity from ``pin.difference`` (no fused tick): the separate path."""
     cfg = {
         "model": {"urdf": str(ROOT / "urdf" / "sagittal_arm.urdf"), "free_flyer": True},
@@ -199,7 +227,9 @@ def test_free_flyer_run_agrees(tmp_path) -> None:
     }  # fmt: skip
     fast = pf.build_scenario(cfg, base_dir=tmp_path)
     plain = with_plain_guard(pf.build_scenario(cfg, base_dir=tmp_path))
-    assert fast.follower.compiled.hat_mode == kernels.HAT_GIVEN
+    assert_mode(fast.controller, mode)
+    if mode == "compiled":
+        assert fast.follower.compiled.hat_mode == kernels.HAT_GIVEN
     a, b = pf.simulate(fast), pf.simulate(plain)
     assert a.info["guard"]["saturated"] > 0
     assert_same_run(a, b)

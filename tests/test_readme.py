@@ -183,3 +183,18 @@ def test_every_document_cited_is_in_the_repository():
             assert (REPO / doc).is_file(), f"{path.name} cites {doc}"
         if path.name != "test_readme.py":
             assert "SPEC" not in text, f"{path.name} cites a document the repository lacks"
+
+
+def test_the_site_has_every_page_and_the_api_reference_every_module():
+    """mkdocs.yml's nav holds every page of docs/; docs/api.md every public module."""
+    yaml = pytest.importorskip("yaml")
+    config = yaml.safe_load((REPO / "mkdocs.yml").read_text())
+    pages = {next(iter(item.values())) for item in config["nav"]}
+    assert pages == {p.name for p in (REPO / "docs").glob("*.md")}
+    api = (REPO / "docs" / "api.md").read_text()
+    documented = set(re.findall(r"^::: (pinfollow[\w.]*)$", api, flags=re.M))
+    package = REPO / "pinfollow"
+    modules = {f"pinfollow.{p.stem}" for p in package.glob("*.py") if not p.stem.startswith("_")}
+    modules |= {f"pinfollow.{p.parent.name}" for p in package.glob("*/__init__.py")}
+    missing = {m for m in modules if not any(d == m or d.startswith(m + ".") for d in documented)}
+    assert missing == set(), "modules without a section in docs/api.md"

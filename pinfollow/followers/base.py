@@ -72,7 +72,9 @@ def as_vector(name: str, value: Any, size: int) -> np.ndarray:
     if arr is None or arr.shape != (size,):
         shown = f"shape {arr.shape}" if arr is not None else f"{type(value).__name__} {value!r}"
         raise MeasurementError(f"{name} must be {size} finite numbers; got {shown}")
-    if not np.isfinite(arr).all():
+    # a sum of floats is finite only if every one is (a sum of huge ones may overflow: then
+    # each is checked); on a few numbers this is several times cheaper than np.isfinite
+    if not math.isfinite(sum(arr.tolist())) and not np.isfinite(arr).all():
         raise MeasurementError(f"{name} must be {size} finite numbers; got {arr.tolist()}")
     return arr
 

@@ -248,7 +248,7 @@ class IntentFilterFollower(Follower):
 
     def _command(self, q: np.ndarray) -> np.ndarray:
         """``q̇_F = J_F# v_F + N_F q̂̇`` at ``q`` with the current estimate (eq. 6 line 2)."""
-        _, J = self.kinematics.evaluate(q)
+        J = self.kinematics.jacobian(q)
         hat = self.posture.velocity(q)[self._active] if self.use_nullspace else None
         return self.inverse.solve(J, self.v_F, hat)[self._follower]
 

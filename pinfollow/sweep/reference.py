@@ -22,7 +22,7 @@ def reference_errors(traj: Any, reference: Any, scenario: Any) -> dict[str, floa
     dq = (traj.q - reference.q)[:-1]
     total = 0.0
     for k in range(dq.shape[0]):
-        _, J = kin.evaluate(reference.q[k])
+        J = kin.jacobian(reference.q[k])
         d = dq[k, act]
         total += float(np.linalg.norm(d - np.linalg.pinv(J) @ (J @ d)))
     return {
