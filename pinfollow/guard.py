@@ -54,6 +54,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from operator import mul
 from typing import Any
 
 import numpy as np
@@ -521,16 +522,11 @@ class Guard(Controller):
             bound = max_speed
         elif speeds is None:
             bound = math.inf
-        else:
-            reach = 0.0
-            for j, v in enumerate(speeds):
-                col = 0.0
-                for row in rows:
-                    col += row[j] * row[j]
-                reach += math.sqrt(col) * v
+        else:  # Σⱼ ‖Jⱼ‖ v̄ⱼ (columns of J), as _task_speed_bound
+            reach = sum(map(mul, map(math.hypot, *rows), speeds))
             # a chain at rest in a singular pose can still be measured moving a little
             bound = factor * reach + 1e-3
-        if math.sqrt(sum(x * x for x in xs)) > bound:
+        if math.hypot(*xs) > bound:
             return None
         # a tick without a fault: recorded and counted as the reference does
         rec = self._record
@@ -676,7 +672,7 @@ class Guard(Controller):
             self._conditioning(J, rec)
             if xdot_ok and xdot is not None:
                 bound = self._task_speed_bound(J)
-                speed = math.sqrt(float(xdot @ xdot))
+                speed = math.sqrt(float(xdot.dot(xdot)))
                 if speed > bound:
                     faults |= FAULT_XDOT
                     xdot_ok = False
@@ -752,8 +748,8 @@ class Guard(Controller):
 
     def _conditioning(self, J: np.ndarray, rec: np.ndarray) -> None:
         JL = J[:, : self._n_l]
-        sigma_L = smallest_eigenvalue((JL * self._inv_w_L) @ JL.T)
-        sigma = smallest_eigenvalue((J * self._inv_w) @ J.T)
+        sigma_L = smallest_eigenvalue((JL * self._inv_w_L).dot(JL.T))
+        sigma = smallest_eigenvalue((J * self._inv_w).dot(J.T))
         rec[0], rec[1] = sigma_L, sigma
         eps = self.settings.singular_threshold
         self.counts["near_singular_leader"] += int(sigma_L < eps)
@@ -764,7 +760,7 @@ class Guard(Controller):
             return self.settings.max_task_speed
         if self._speeds is None:
             return math.inf
-        reach = float(np.sqrt((J * J).sum(axis=0)) @ self._speeds)
+        reach = float(np.sqrt((J * J).sum(axis=0)).dot(self._speeds))
         # a chain at rest in a singular pose can still be measured moving a little
         return self.settings.task_speed_factor * reach + 1e-3
 

@@ -132,7 +132,7 @@ class WeightedInverse:
             r = v
         else:
             hat_m = qdot_hat if self.all_moving else qdot_hat[self.moving]
-            r = v - Jm @ hat_m
+            r = v - Jm.dot(hat_m)  # .dot: half the cost of @ on arrays this small
         delta = self._delta(Jm, r)
         out_m = delta if hat_m is None else hat_m + delta
         if self.all_moving:
@@ -181,7 +181,7 @@ class WeightedInverse:
             return np.zeros(0)
         if not self.zero:
             JWinv = Jm * self._inv_w
-            A = JWinv @ Jm.T
+            A = JWinv.dot(Jm.T)
             sigma = smallest_eigenvalue(A)
             lam2 = self.damping.factor(sigma)
             self.last_sigma, self.last_damping = sigma, lam2
@@ -189,7 +189,7 @@ class WeightedInverse:
                 A = A + lam2 * np.eye(A.shape[0])
             elif sigma <= 0.0:
                 return JWinv.T @ (np.linalg.pinv(A) @ r)
-            return JWinv.T @ solve_spd(A, r)
+            return solve_spd(A, r).dot(JWinv)  # (J W⁻¹)ᵀ y
         return self._kkt_operator(Jm) @ r
 
     def _kkt_operator(self, Jm: np.ndarray) -> np.ndarray:
