@@ -66,7 +66,7 @@ DEFAULT_DAMPING = Damping()
 
 
 def smallest_eigenvalue(A: np.ndarray) -> float:
-    """Smallest eigenvalue of a small symmetric matrix (closed form for m ≤ 2)."""
+    """Smallest eigenvalue of a small symmetric matrix (closed forms for m ≤ 3)."""
     if A.shape[0] <= 3:
         return smallmath.smallest_eigenvalue(A.tolist())
     return float(np.linalg.eigvalsh(A)[0])

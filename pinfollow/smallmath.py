@@ -8,7 +8,7 @@ eigenvalue and its SPD solve here, on lists (``J.tolist()``):
 
 * :func:`gram`, :func:`grams` — ``J W⁻¹ Jᵀ`` over the first columns (eq. 5's ``JW⁻¹Jᵀ``,
   the leader's ``J_L W_L⁻¹ J_Lᵀ``);
-* :func:`smallest_eigenvalue` — of a symmetric m × m matrix (closed form for m ≤ 2);
+* :func:`smallest_eigenvalue` — of a symmetric m × m matrix (closed forms);
 * :func:`solve_spd` — ``A y = r`` for an SPD m × m matrix (closed form for m ≤ 2, an
   LDLᵀ factorisation for m = 3).
 
@@ -72,7 +72,13 @@ def _dot(a: Sequence[float], b: Sequence[float], start: float = 0.0) -> float:
 
 
 def smallest_eigenvalue(A: Matrix) -> float:
-    """Smallest eigenvalue of a small symmetric matrix (closed form for m ≤ 2)."""
+    """Smallest eigenvalue of a symmetric m × m matrix, m ≤ 3, in closed form.
+
+    m = 3 by the trigonometric solution of the characteristic cubic (the compiled
+    kernels' formula, :func:`pinfollow.kernels.smallest_eigenvalue_sym`), at a tenth of
+    the cost of one ``np.linalg.eigvalsh`` call; near a repeated eigenvalue, where the
+    formula's ``acos`` loses half the digits, by ``np.linalg.eigvalsh``.
+    """
     m = len(A)
     if m == 1:
         return A[0][0]
@@ -80,7 +86,25 @@ def smallest_eigenvalue(A: Matrix) -> float:
         a, b, c = A[0][0], A[0][1], A[1][1]
         half_tr = 0.5 * (a + c)
         return half_tr - math.sqrt(max(0.25 * (a - c) ** 2 + b * b, 0.0))
-    return float(np.linalg.eigvalsh(np.array(A))[0])
+    (a00, a01, a02), (_, a11, a12), (_, _, a22) = A
+    p1 = a01 * a01 + a02 * a02 + a12 * a12
+    qm = (a00 + a11 + a22) / 3.0
+    if p1 == 0.0:
+        return min(a00, a11, a22)
+    p2 = (a00 - qm) ** 2 + (a11 - qm) ** 2 + (a22 - qm) ** 2 + 2.0 * p1
+    p = math.sqrt(p2 / 6.0)
+    b00, b11, b22 = (a00 - qm) / p, (a11 - qm) / p, (a22 - qm) / p
+    b01, b02, b12 = a01 / p, a02 / p, a12 / p
+    det_b = (
+        b00 * (b11 * b22 - b12 * b12)
+        - b01 * (b01 * b22 - b12 * b02)
+        + b02 * (b01 * b12 - b11 * b02)
+    )
+    r = 0.5 * det_b
+    if abs(r) > 1.0 - 1e-6:  # near a repeated eigenvalue acos loses half the digits
+        return float(np.linalg.eigvalsh(np.array(A))[0])
+    phi = math.acos(r) / 3.0
+    return qm + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
 
 
 def solve_spd(A: Matrix, r: Sequence[float]) -> list[float]:

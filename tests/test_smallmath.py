@@ -43,3 +43,12 @@ def test_smallest_eigenvalue_and_solve(case):
     r = np.linspace(-1.0, 2.0, A.shape[0])
     y = np.array(smallmath.solve_spd(A.tolist(), r.tolist()))
     np.testing.assert_allclose(A @ y, r, rtol=0, atol=1e-9 * (1.0 + np.abs(A).max()))
+
+
+def test_repeated_eigenvalues_keep_their_digits():
+    """Where the cubic's acos loses half the digits (a double root), and a multiple of I."""
+    A = [[0.5, 0.0, 0.0], [0.0, 2.5, 2.0], [0.0, 2.0, 2.5]]  # eigenvalues 0.5, 0.5, 4.5
+    assert abs(smallmath.smallest_eigenvalue(A) - 0.5) <= 1e-14
+    assert smallmath.smallest_eigenvalue([[3.0, 0.0, 0.0], [0.0, 3.0, 0.0], [0.0, 0.0, 3.0]]) == 3.0
+    B = [[2.0, 1.0, 0.0], [1.0, 2.0, 0.0], [0.0, 0.0, 5.0]]  # 1, 3, 5: a simple root
+    assert abs(smallmath.smallest_eigenvalue(B) - 1.0) <= 1e-14
