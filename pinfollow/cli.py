@@ -1,7 +1,11 @@
-"""The ``pinfollow`` command line: ``run``, ``check`` and ``view``.
+"""The ``pinfollow`` command line: run, check, configs, models, view, sweep, experiment.
 
-Any user error (bad config, unknown name, unreadable URDF) exits with status 2 and a
-one-paragraph message on stderr, no traceback (``--debug`` shows it).
+A ``CONFIG`` argument is a YAML file or the name of a bundled config
+(:func:`pinfollow.bundled.resolve_config`). ``run``, ``check`` and ``view`` take the plain
+path of the control tick, the other commands the compiled one when numba is installed
+(:mod:`pinfollow.kernels`). Any user error (bad config, unknown name, unreadable URDF)
+exits with status 2 and a one-paragraph message on stderr, no traceback (``--debug``
+shows it).
 """
 
 from __future__ import annotations
