@@ -17,6 +17,7 @@
 # sphere the hand sweeps with the elbow held at its start angle (0.55 m): without the
 # elbow's help, the trunk must lean to reach them.
 name: human_participant_elbow
+description: "the default's 3-D human led by a simulated participant (delay, motor noise, its own W and K): for pinfollow experiment and pinfollow fit"
 model:
   urdf: example-robot-data:human
   base_placement: {xyz: [0.0, 0.0, 1.05], rpy: [1.5707963267948966, 0.0, 0.0]}

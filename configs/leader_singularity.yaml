@@ -1,4 +1,4 @@
-# A real failure mode of the method (SPEC, Appendix): a stall at a leader singularity.
+# A real failure mode of the method (docs/method.md, Appendix): a stall at a leader singularity.
 # The 3-link sagittal arm starts with its hand on the line through the hip and the
 # shoulder (shoulder -0.5 rad, elbow bent so that the hand is back over the hip:
 # elbow = asin(0.3 sin 0.5 / 0.25) + 0.5). There the leader's columns of J are parallel
@@ -10,6 +10,7 @@
 # stalled_at_leader_singularity = 1 in metrics.json and says so on stdout; the same
 # config with `--set follower.type=centralized` reaches the target.
 name: leader_singularity
+description: "the 3-link arm started at a leader singularity: a stall, reported by the conditioning metrics"
 model:
   urdf: ../urdf/sagittal_arm.urdf
 partition:

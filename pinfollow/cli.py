@@ -1,7 +1,11 @@
-"""The ``pinfollow`` command line: ``run``, ``check`` and ``view``.
+"""The ``pinfollow`` command line: run, check, configs, models, view, sweep, experiment.
 
-Any user error (bad config, unknown name, unreadable URDF) exits with status 2 and a
-one-paragraph message on stderr, no traceback (``--debug`` shows it).
+A ``CONFIG`` argument is a YAML file or the name of a bundled config
+(:func:`pinfollow.bundled.resolve_config`). ``run``, ``check`` and ``view`` take the plain
+path of the control tick, the other commands the compiled one when numba is installed
+(:mod:`pinfollow.kernels`). Any user error (bad config, unknown name, unreadable URDF)
+exits with status 2 and a one-paragraph message on stderr, no traceback (``--debug``
+shows it).
 """
 
 from __future__ import annotations
@@ -60,7 +64,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     run = sub.add_parser("run", help="run one scenario headless and write its outputs")
-    run.add_argument("config", nargs="?", help="YAML config (default: the bundled default run)")
+    run.add_argument(
+        "config",
+        nargs="?",
+        help="YAML config, or a bundled config's name (default: human_prosthetic_elbow)",
+    )
     run.add_argument("--out", help="output folder (default: runs/<config name>)")
     run.add_argument(
         "--set",
@@ -71,6 +79,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="override a config key by dotted path, e.g. --set follower.alpha=20",
     )
     run.add_argument("--no-plot", action="store_true", help="skip trajectory.png")
+    run.add_argument(
+        "--jit",
+        action="store_true",
+        help="use the compiled kernels (numba, the [fast] extra): pays for a long run only",
+    )
     _add_view_options(run)
     run.add_argument(
         "--view", action="store_true", help="watch the run in the browser as it computes [viz]"
@@ -78,12 +91,20 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(run)
 
     check = sub.add_parser("check", help="validate a config and its model without running")
-    check.add_argument("config", help="YAML config")
+    check.add_argument("config", help="YAML config, or a bundled config's name")
     check.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     _add_common(check)
 
     models = sub.add_parser("models", help="list the models a config can name as model.urdf")
     _add_common(models)
+
+    configs = sub.add_parser("configs", help="list the bundled configs, runnable by name")
+    configs.add_argument(
+        "name",
+        nargs="?",
+        help="print this bundled config's YAML (to start your own: pinfollow configs NAME > my.yaml)",
+    )
+    _add_common(configs)
 
     view = sub.add_parser("view", help="replay a saved run in the browser [viz]")
     view.add_argument("run_dir", help="a folder written by 'pinfollow run --out'")
@@ -112,7 +133,7 @@ def _add_view_options(p: argparse.ArgumentParser) -> None:
 
 def _add_sweep(sub: argparse._SubParsersAction) -> None:
     sweep = sub.add_parser("sweep", help="run the Cartesian product of config overrides")
-    sweep.add_argument("config", help="YAML config")
+    sweep.add_argument("config", help="YAML config, or a bundled config's name")
     sweep.add_argument(
         "--grid",
         action="append",
@@ -153,9 +174,10 @@ def _add_experiment(sub: argparse._SubParsersAction) -> None:
 
 
 def _config_path(arg: str | None) -> Path:
-    from .config import DEFAULT_CONFIG
+    """The config file of an argument: a path, a bundled config's name, or the default."""
+    from .bundled import default_config, resolve_config
 
-    return Path(arg) if arg else DEFAULT_CONFIG
+    return resolve_config(arg) if arg else default_config()
 
 
 def write_partial(folder: RunFolder, exc: BaseException) -> bool:
@@ -213,9 +235,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     The folder is written as one unit (:class:`~pinfollow.runfolder.RunFolder`): it holds
     the new run once complete, or the steps done marked incomplete when the run failed.
     """
+    from . import kernels
     from .config import dump_config, load_config
     from .loop import simulate
 
+    kernels.use_compiled(args.jit)  # a single run: the plain path unless asked
     path = _config_path(args.config)
     out = Path(args.out) if args.out else Path("runs") / path.stem
     check_writable_folder(out, "--out", RUN_FILES)
@@ -259,11 +283,11 @@ def _write_outputs(
     plot: bool,
 ) -> None:
     """trajectory.csv, metrics.json and (with ``plot``) trajectory.png into the run folder."""
-    from .plotting import plot_trajectory
-
     traj.write_csv(folder.file("trajectory.csv"))
     write_json(folder.file("metrics.json"), metrics)
     if plot:
+        from .plotting import plot_trajectory  # matplotlib: only when a plot is drawn
+
         plot_trajectory(
             traj,
             folder.file("trajectory.png"),
@@ -278,12 +302,18 @@ def _report_run(scenario: Scenario, traj: Trajectory, metrics: dict, path: Path)
     print(
         f"{path}: {len(traj)} steps of {scenario.dt:g} s, follower {scenario.config['follower']['type']}"
     )
-    for key in ("final_error", "distance_error", "time_to_reach", "path_deviation"):
-        print(f"  {key:16s} {metrics[key]:.6g}")
-    for name in scenario.partition.leader_names:
-        for key in (f"mean_abs_q.{name}", f"mean_abs_qdot.{name}"):
-            if key in metrics:
-                print(f"  {key:16s} {metrics[key]:.6g}")
+    rows = [
+        (key, "") for key in ("final_error", "distance_error", "time_to_reach", "path_deviation")
+    ]
+    part = scenario.partition
+    for role, names in (("leader", part.leader_names), ("follower", part.follower_names)):
+        for name in names:  # a joint of several coordinates has one figure per coordinate
+            for kind in ("mean_abs_q", "mean_abs_qdot"):
+                own = f"{kind}.{name}"
+                rows += [(k, role) for k in metrics if k == own or k.startswith(own + ".")]
+    width = max(len(key) for key, _ in rows)
+    for key, role in rows:
+        print(f"  {key:{width}s} {metrics[key]:.6g}" + (f"  ({role})" if role else ""))
     _report_safety(traj, metrics)
     if scenario.out_of_reach:
         shown = ", ".join(str(i) for i in scenario.out_of_reach)
@@ -295,9 +325,11 @@ def _report_run(scenario: Scenario, traj: Trajectory, metrics: dict, path: Path)
 
 def cmd_check(args: argparse.Namespace) -> int:
     """``pinfollow check``: build the scenario (model, names, values) without running it."""
+    from . import kernels
     from .config import load_config
     from .reach import reach_bound
 
+    kernels.use_compiled(False)  # nothing is run: no kernel to load
     path = _config_path(args.config)
     s = load_config(path, args.overrides)
     model = s.robot.model
@@ -348,10 +380,28 @@ def cmd_models(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_configs(args: argparse.Namespace) -> int:
+    """``pinfollow configs [NAME]``: the bundled configs with their descriptions, or one's YAML.
+
+    A printed config names its model and data by name or by an absolute path, so a copy of
+    it (``pinfollow configs ur5_base_leader > my.yaml``) runs from any folder.
+    """
+    from .config.catalog import bundled_configs, format_config_list, portable_text
+
+    if args.name is None:
+        print(format_config_list(bundled_configs()))
+    else:
+        print(portable_text(args.name), end="")
+    return 0
+
+
 def cmd_view(args: argparse.Namespace) -> int:
     """``pinfollow view``: replay a run directory in the browser, or export it as HTML."""
+    from . import kernels
     from .runfolder import check_complete
     from .viz import view_run
+
+    kernels.use_compiled(False)  # a replay: no kernel to load
 
     run_dir = Path(args.run_dir)
     if not run_dir.is_dir():
@@ -461,6 +511,7 @@ COMMANDS = {
     "run": cmd_run,
     "check": cmd_check,
     "models": cmd_models,
+    "configs": cmd_configs,
     "view": cmd_view,
     "sweep": cmd_sweep,
     "experiment": cmd_experiment,
@@ -479,6 +530,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"warning: {message}", file=sys.stderr)
 
     warnings.showwarning = show_warning
+    from . import kernels
+
+    jit = kernels.compiled_wanted()  # a command may switch it off (run, check, view)
     try:
         with terminate_as_interrupt():
             return COMMANDS[args.command](args)
@@ -497,6 +551,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
+    finally:
+        kernels.use_compiled(jit)  # as it was: main() may be called in a longer process
 
 
 if __name__ == "__main__":

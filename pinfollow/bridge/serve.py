@@ -116,7 +116,7 @@ class Server:
     Args:
         config: The YAML config.
         overrides: ``KEY=VALUE`` overrides.
-        transport: Serve's end, built by ``make_end(layout)``.
+        make_end: Builds serve's end of the transport: ``make_end(layout)``.
         out: Output folder.
         watchdog: Silence after which the link is lost [s].
         duration: Stop after this long [s] (``None``: until SIGTERM/Ctrl-C).

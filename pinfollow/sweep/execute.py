@@ -27,6 +27,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from ..bundled import resolve_config
 from ..errors import ConfigError, PinfollowError
 from ..executors import DEFAULT_CLUSTER_TIMEOUT, make_executor
 from ..files import write_text
@@ -130,12 +131,15 @@ class SweepResult:
 def read_config_source(
     config: str | os.PathLike[str] | Mapping[str, Any], base_dir: Any
 ) -> tuple[dict, str]:
-    """A config file or mapping → (the mapping, the folder its relative paths resolve against)."""
+    """A config file or mapping → (the mapping, the folder its relative paths resolve against).
+
+    A file may be given by a bundled config's name (:func:`pinfollow.bundled.resolve_config`).
+    """
     from ..config import read_yaml
 
     if isinstance(config, Mapping):
         return dict(config), str(Path(base_dir) if base_dir is not None else Path.cwd())
-    path = Path(config)
+    path = resolve_config(config)
     return read_yaml(path), str(path.resolve().parent)
 
 
@@ -282,7 +286,7 @@ def run_points(
     from ..loop import simulate
 
     cfg, base = read_config_source(config, base_dir)
-    file = None if isinstance(config, Mapping) else str(config)
+    file = None if isinstance(config, Mapping) else str(resolve_config(config))
     points = [dict(p) for p in points]
     if validate:
         validate_points(cfg, base, points, file)
