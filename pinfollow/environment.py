@@ -23,8 +23,9 @@ class EnvironmentMismatchError(PinfollowError):
 def environment() -> dict[str, str]:
     """What computes a run here: pinfollow's code, Python, Pinocchio, NumPy and numba.
 
-    ``numba`` is ``"not used"`` when the compiled kernels are off (``PINFOLLOW_NO_JIT=1``
-    or numba missing): the plain path agrees with them to 1e-12, not to the last bit.
+    ``numba`` is ``"not used"`` when the compiled kernels are off (``PINFOLLOW_NO_JIT=1``,
+    numba missing, or switched off by :func:`pinfollow.kernels.use_compiled`): the plain
+    path agrees with them to 1e-12, not to the last bit.
     """
     import numpy as np
     import pinocchio as pin
@@ -32,7 +33,7 @@ def environment() -> dict[str, str]:
     from . import kernels
 
     numba = "not used"
-    if kernels.AVAILABLE:
+    if kernels.AVAILABLE and kernels.compiled_wanted():
         import numba as nb
 
         numba = str(nb.__version__)

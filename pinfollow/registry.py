@@ -231,36 +231,74 @@ def qualified(cls: type) -> str:
     return f"{cls.__module__}:{cls.__qualname__}"
 
 
+#: Folders :func:`import_module` put on ``sys.path`` for users' modules (``module_path``).
+_PLUGIN_FOLDERS: list[str] = []
+
+
 def import_module(name: str, search: Sequence[Path] = ()) -> ModuleType:
     """Import a user's module from ``sys.path``, else from one of the ``search`` folders.
 
     A folder that holds the module (``name.py`` or a package folder of its first part) is
     appended to ``sys.path``, so that the module's own imports and worker processes
-    building the same config find it too.
+    building the same config find it too. In one process that builds configs of several
+    studies in turn (a notebook, a test session), a module of the same name that an
+    earlier study's folder loaded is never reused: modules loaded from another study's
+    folder whose names this folder also holds are forgotten, and this folder is searched
+    before the other studies' (:func:`_prefer_folder`).
 
     Raises:
         AgentTypeError: No such module, or importing it failed (its error is named).
     """
+    top = name.split(".")[0]
+    home = next((Path(f).resolve() for f in search if _holds(Path(f), top)), None)
+    if home is not None:
+        _prefer_folder(home)
     try:
         return _import(name)
     except ModuleNotFoundError as exc:
         if not _is_the_module(exc, name):
             raise AgentTypeError(f"importing module {name!r} failed: {exc}") from exc
-    top = name.split(".")[0]
     folders = [Path(f) for f in search]
-    for folder in folders:
-        if (folder / f"{top}.py").is_file() or (folder / top / "__init__.py").is_file():
-            if str(folder) not in sys.path:
-                sys.path.append(str(folder))
-            importlib.invalidate_caches()
-            try:
-                return _import(name)
-            except ModuleNotFoundError as exc:
-                raise AgentTypeError(f"importing module {name!r} failed: {exc}") from exc
+    if home is not None:
+        try:
+            return _import(name)
+        except ModuleNotFoundError as exc:
+            raise AgentTypeError(f"importing module {name!r} failed: {exc}") from exc
     where = ", ".join(str(f) for f in folders) or "no other folder"
     raise AgentTypeError(
         f"no module named {name!r} on sys.path (installed packages, PYTHONPATH) nor in {where}"
     )
+
+
+def _holds(folder: Path, top: str) -> bool:
+    """Whether ``folder`` holds the module or package ``top``."""
+    return (folder / f"{top}.py").is_file() or (folder / top / "__init__.py").is_file()
+
+
+def _prefer_folder(home: Path) -> None:
+    """Make ``home`` the first folder of users' modules on ``sys.path``.
+
+    Modules loaded from another folder of :data:`_PLUGIN_FOLDERS` under a name that
+    ``home`` also holds are dropped from ``sys.modules`` (the next import reads ``home``'s);
+    the installed packages and ``PYTHONPATH`` keep their place before every such folder.
+    """
+    others = [Path(f) for f in _PLUGIN_FOLDERS if Path(f) != home]
+    if _PLUGIN_FOLDERS[:1] == [str(home)] and str(home) in sys.path:
+        return  # already the first: nothing else was loaded since
+    for name, module in list(sys.modules.items()) if others else ():
+        spec = getattr(module, "__spec__", None)
+        origin = spec.origin if spec is not None else None
+        if not origin:
+            continue
+        path = Path(origin).resolve()
+        if any(path.is_relative_to(f) for f in others) and _holds(home, name.split(".")[0]):
+            del sys.modules[name]
+    for folder in [str(home), *map(str, others)]:
+        if folder in sys.path:
+            sys.path.remove(folder)
+    sys.path.extend([str(home), *map(str, others)])
+    _PLUGIN_FOLDERS[:] = [str(home), *map(str, others)]
+    importlib.invalidate_caches()
 
 
 def _import(name: str) -> ModuleType:

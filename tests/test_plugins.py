@@ -314,3 +314,24 @@ def test_a_built_in_type_by_its_import_path_is_that_type():
         "follower.type": "pinfollow.followers.fixed:FixedFollower", "simulation.duration": 0.1,
     })  # fmt: skip
     assert type(s.follower) is pf.FixedFollower
+
+
+def test_a_second_study_with_same_named_modules_runs_its_own_code(tmp_path):
+    # one process building the configs of two studies in turn (a notebook, a test session):
+    # each study's follower module and the helper it imports are its own, never the
+    # first study's cached copies
+    made = []
+    for sign, folder in ((1.0, tmp_path / "a"), (-1.0, tmp_path / "b")):
+        folder.mkdir()
+        (folder / "gain_helper.py").write_text(f"SIGN = {sign!r}\n")
+        (folder / "study_follower.py").write_text(
+            "import numpy as np\n"
+            "import gain_helper\n"
+            "import pinfollow as pf\n\n\n"
+            "class Signed(pf.Follower):\n"
+            "    def step(self, q, xdot, dt):\n"
+            "        return np.full(self.partition.n_follower, gain_helper.SIGN)\n"
+        )
+        s = pf.load_config(write_case(folder, {"type": "study_follower:Signed"}))
+        made.append(float(s.follower.step(s.q0, None, s.dt)[0]))
+    assert made == [1.0, -1.0]
