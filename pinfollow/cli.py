@@ -22,9 +22,9 @@ from typing import TYPE_CHECKING
 
 from .bridge import cli as bridge_cli
 from .errors import OutputError, PinfollowError
-from .executors import add_scheduler_options
 from .files import write_json, write_text
 from .runfolder import INCOMPLETE, RunFolder, check_writable_folder
+from .scheduler_options import add_scheduler_options
 from .signals import Terminated, terminate_as_interrupt
 
 if TYPE_CHECKING:

@@ -20,7 +20,6 @@ stops the workers at once (:meth:`LocalPool.stop`).
 
 from __future__ import annotations
 
-import argparse
 import concurrent.futures as cf
 import contextlib
 import ctypes
@@ -32,11 +31,18 @@ import threading
 from collections.abc import Callable, Iterator
 from typing import Any
 
-from .errors import ClusterError, ConfigError
+from .errors import ClusterError
+from .scheduler_options import DEFAULT_CLUSTER_TIMEOUT, add_scheduler_options, check_jobs
 
-#: Seconds to wait for a scheduler to answer, for its first worker, and after the last
-#: worker left (``--cluster-timeout``).
-DEFAULT_CLUSTER_TIMEOUT = 30.0
+__all__ = [
+    "DEFAULT_CLUSTER_TIMEOUT",
+    "InProcessExecutor",
+    "LocalPool",
+    "add_scheduler_options",
+    "check_jobs",
+    "make_executor",
+]
+
 #: How often a pool worker looks at its parent and at the stop flag [s].
 WATCH_INTERVAL = 0.2
 _PR_SET_PDEATHSIG = 1
@@ -105,45 +111,6 @@ class LocalPool(cf.ProcessPoolExecutor):
         """Cancel the queued tasks and end the workers now (a running task is abandoned)."""
         self._stop.set()
         self.shutdown(wait=True, cancel_futures=True)
-
-
-def add_scheduler_options(parser: argparse.ArgumentParser) -> None:
-    """``--scheduler ADDRESS`` and ``--cluster-timeout S`` of a command that runs batches."""
-    parser.add_argument(
-        "--scheduler",
-        metavar="ADDRESS",
-        help="run on the Dask cluster of this scheduler (e.g. tcp://127.0.0.1:8786) instead "
-        "of local processes [cluster]; see docs/cluster.md",
-    )
-    parser.add_argument(
-        "--cluster-timeout",
-        type=_positive_seconds,
-        default=DEFAULT_CLUSTER_TIMEOUT,
-        metavar="S",
-        help="seconds to wait for the scheduler, for a first worker, and without any "
-        f"worker before failing (default {DEFAULT_CLUSTER_TIMEOUT:g})",
-    )
-
-
-def _positive_seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
-    if not 0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
-    return value
-
-
-def check_jobs(jobs: Any) -> int:
-    """``--jobs``: a positive integer.
-
-    Raises:
-        ConfigError: Anything else.
-    """
-    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
-        raise ConfigError(f"--jobs expects a positive integer, got {jobs!r}")
-    return jobs
 
 
 @contextlib.contextmanager

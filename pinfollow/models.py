@@ -12,8 +12,8 @@ installed distribution's file list, or from the environment variable
 from __future__ import annotations
 
 import functools
-import importlib.metadata
 import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -89,12 +89,29 @@ def example_robot_data_dir() -> Path:
     return _installed_robots_dir()
 
 
+#: Where example-robot-data's robots are, relative to an installation prefix.
+_ROBOTS_MARKER = ("share", "example-robot-data", "robots")
+#: The folder of site-packages in which cmeel wheels (Pinocchio's, example-robot-data's)
+#: install their prefix.
+_CMEEL_PREFIX = "cmeel.prefix"
+
+
 @functools.lru_cache(maxsize=1)
 def _installed_robots_dir() -> Path:
     """The ``robots`` folder of the installed distribution.
 
-    Scanned once per process: the distribution's file list has tens of thousands of entries.
+    The wheel puts its data in ``cmeel.prefix/share/example-robot-data/robots`` beside
+    the installed packages: that folder is taken when one of ``sys.path`` holds it.
+    Otherwise (another layout) the distribution's file list is scanned, once per process
+    (tens of thousands of entries: about 25 ms with the import of ``importlib.metadata``,
+    which is why neither happens at import nor for the usual layout).
     """
+    for entry in sys.path:
+        usual = Path(entry or ".", _CMEEL_PREFIX, *_ROBOTS_MARKER)
+        if usual.is_dir():
+            return usual.resolve()
+    import importlib.metadata
+
     try:
         dist = importlib.metadata.distribution(EXAMPLE_ROBOT_DATA_DIST)
     except importlib.metadata.PackageNotFoundError:
@@ -102,7 +119,7 @@ def _installed_robots_dir() -> Path:
             f"the {EXAMPLE_ROBOT_DATA_DIST} distribution is not installed "
             f"(pip install {EXAMPLE_ROBOT_DATA_DIST}), and {ENV_EXAMPLE_ROBOT_DATA} is not set"
         ) from None
-    marker = ("share", "example-robot-data", "robots")
+    marker = _ROBOTS_MARKER
     for file in dist.files or ():
         parts = Path(str(file)).parts
         for i in range(len(parts) - len(marker)):
@@ -120,8 +137,12 @@ def package_dirs_for(urdf_path: Path) -> list[Path]:
     """Extra package dirs a URDF of example-robot-data needs for its meshes.
 
     example-robot-data's meshes are named ``package://example-robot-data/robots/...``,
-    resolved against the ``share`` folder two levels above ``robots``.
+    resolved against the ``share`` folder two levels above ``robots``. A bundled model
+    needs none, and is answered without looking for the distribution (a scan of its file
+    list, about 25 ms of a single run's start-up).
     """
+    if urdf_path.resolve().is_relative_to(urdf_dir().resolve()):
+        return []
     try:
         robots = example_robot_data_dir()
     except ModelError:

@@ -187,10 +187,10 @@ class Trajectory:
         """Write the CSV atomically (a temporary file renamed into place)."""
         path = Path(path)
         with atomic_open(path, newline="") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(self.columns())
-            for row in self.table():
-                writer.writerow([repr(float(v)) for v in row])
+            csv.writer(fh).writerow(self.columns())
+            # every number by repr (it reads back exactly), rows ended as csv.writer ends
+            # them (\r\n); one join per row instead of csv.writer's per-field work
+            fh.writelines(",".join(map(repr, row)) + "\r\n" for row in self.table().tolist())
         return path
 
     @classmethod

@@ -45,7 +45,10 @@ def wall(cmd: list[str], cwd: Path, env: dict[str, str]) -> float:
 
 def measure(python: Path, repeat: int, work: Path, first: bool) -> dict[str, float]:
     """Median wall times of each figure with the interpreter ``python``."""
-    env = {k: v for k, v in os.environ.items() if k != "PINFOLLOW_NO_JIT"}
+    # PYTHONDONTWRITEBYTECODE (set on some build machines) would make every run of an
+    # editable install compile pinfollow's sources again: a user's runs read the .pyc files
+    dropped = ("PINFOLLOW_NO_JIT", "PYTHONDONTWRITEBYTECODE")
+    env = {k: v for k, v in os.environ.items() if k not in dropped}
     scripts = python.parent
     pinfollow = str(scripts / "pinfollow")
     out = str(work / "run")

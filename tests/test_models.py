@@ -42,6 +42,23 @@ def test_example_robot_data_dir_found_from_metadata(monkeypatch) -> None:
     assert (root / EXAMPLE_ROBOT_DATA_MODELS["ur5"]).is_file()
 
 
+def test_the_usual_layout_is_the_folder_the_distribution_lists(monkeypatch) -> None:
+    """The quick look beside the installed packages finds what the file-list scan finds."""
+    from pinfollow import models
+
+    monkeypatch.delenv(ENV_EXAMPLE_ROBOT_DATA, raising=False)
+    models._installed_robots_dir.cache_clear()
+    quick = models._installed_robots_dir()
+    monkeypatch.setattr(models, "_CMEEL_PREFIX", "no-such-prefix-folder")
+    models._installed_robots_dir.cache_clear()
+    try:
+        scanned = models._installed_robots_dir()
+    finally:
+        models._installed_robots_dir.cache_clear()
+    assert quick == scanned
+    assert (quick / EXAMPLE_ROBOT_DATA_MODELS["human"]).is_file()
+
+
 def test_every_named_example_robot_data_model_loads() -> None:
     for name in EXAMPLE_ROBOT_DATA_MODELS:
         robot = load_robot(f"example-robot-data:{name}")

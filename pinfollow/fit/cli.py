@@ -7,7 +7,7 @@ import os
 from pathlib import Path
 
 from ..errors import ConfigError
-from ..executors import add_scheduler_options
+from ..scheduler_options import add_scheduler_options
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
