@@ -26,6 +26,8 @@ nav:
   - Reproduction of the paper: reproduction.md
   - Performance: performance.md
   - API reference: api.md
+hooks:
+  - scripts/docs_hooks.py  # the agent tables of config.md, from the declarations
 markdown_extensions:
   - toc:
       permalink: true

@@ -7,7 +7,9 @@ parameters once (:mod:`pinfollow.parameters`); the tables of the ``follower:`` a
     python -m pinfollow.docs_tables --write     # regenerate the tables in docs/config.md
     python -m pinfollow.docs_tables --check     # exit 1 when the committed tables are stale
 
-``tests/test_docs_tables.py`` fails when the committed tables differ from the generated.
+The documentation site fills the blocks afresh each time it is built (``mkdocs.yml``'s
+hook ``scripts/docs_hooks.py``), so adding a type to the package needs no edit of the
+page; ``--write`` refreshes the committed page for readers of the repository.
 """
 
 from __future__ import annotations

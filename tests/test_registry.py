@@ -77,15 +77,38 @@ def test_unknown_types_suggest_among_the_declared_names():
     assert all(name in msg for name in FOLLOWERS.names()) and "package.module:Class" in msg
 
 
-def test_the_committed_docs_tables_are_the_generated_ones():
+def _site_hooks():
+    """``scripts/docs_hooks.py``, the documentation site's hooks (mkdocs.yml)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("docs_hooks", REPO / "scripts" / "docs_hooks.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _page(src_uri: str):
+    from types import SimpleNamespace
+
+    return SimpleNamespace(file=SimpleNamespace(src_uri=src_uri))
+
+
+def test_the_site_generates_the_agent_tables_of_config_md():
+    """The page the site shows has every declared type, however stale the committed one."""
+    hooks = _site_hooks()
     text = docs_tables.CONFIG_DOC.read_text()
-    assert docs_tables.render(text) == text, (
-        "docs/config.md is stale: run python -m pinfollow.docs_tables --write"
-    )
+    stale = text.replace("| `fixed` | FE |", "| `fixed` | ?? |")
+    assert stale != text
+    shown = hooks.on_page_markdown(stale, page=_page("config.md"), config=None, files=None)
+    assert shown == docs_tables.render(text)
     for name in (*FOLLOWERS.names(), *LEADERS.names()):
-        assert f"| `{name}` |" in text
+        assert f"| `{name}` |" in shown
+    assert hooks.on_page_markdown(stale, page=_page("safety.md"), config=None, files=None) == stale
     with pytest.raises(ValueError, match="no generated block"):
         docs_tables.render("no markers here")
+    mkdocs = (REPO / "mkdocs.yml").read_text()
+    assert "- scripts/docs_hooks.py" in mkdocs.split("hooks:", 1)[1].split("\n\n", 1)[0]
 
 
 def test_the_check_command_reports_a_stale_table(tmp_path):
@@ -166,7 +189,7 @@ def test_parameter_declarations_are_checked():
 
 
 def test_adding_a_follower_file_to_the_package_is_all_it_takes(tmp_path):
-    """A copy of the package with one new file: a config type, a SCHEMA key, a docs row."""
+    """A copy of the package with one new file: a config type, a SCHEMA key, a row on the site."""
     copy = tmp_path / "src"
     shutil.copytree(PACKAGE, copy / "pinfollow", ignore=shutil.ignore_patterns("__pycache__"))
     inside = WOBBLE.replace(
@@ -189,6 +212,14 @@ def test_adding_a_follower_file_to_the_package_is_all_it_takes(tmp_path):
         assert (traj.qdot[:, 2] == 0.2).all()
         assert s.config["follower"]["amp"] == 0.2
         assert "| `wobble` | — | `amp` |" in docs_tables.tables()["follower"]
+        import importlib.util, types
+        hooks_file = {str(REPO / "scripts" / "docs_hooks.py")!r}
+        spec = importlib.util.spec_from_file_location("docs_hooks", hooks_file)
+        hooks = importlib.util.module_from_spec(spec); spec.loader.exec_module(hooks)
+        page = types.SimpleNamespace(file=types.SimpleNamespace(src_uri="config.md"))
+        committed = open({str(docs_tables.CONFIG_DOC)!r}).read()
+        assert "`wobble`" not in committed
+        assert "| `wobble` | — | `amp` |" in hooks.on_page_markdown(committed, page=page)
         try:
             pf.load_config({str(REPO / "configs" / "paper_3link.yaml")!r}, {{"follower.type": "wobbel"}})
         except pf.ConfigError as exc:

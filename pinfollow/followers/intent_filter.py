@@ -71,8 +71,10 @@ class IntentFilterFollower(Follower):
         posture: q̂ and K (eq. 3).
         weights: The follower's assumption of W over the active joints (n,).
         alpha: α, the estimation rate [1/s], > 0.
-        use_synergy: Update the estimate from ``ẋ`` (``False``: PC-N).
-        use_nullspace: Add the posture term (``False``: PC-S).
+        use_synergy: Update the estimate from ``ẋ`` (``False``: PC-N); ``None``: the
+            class's :attr:`synergy_term`.
+        use_nullspace: Add the posture term (``False``: PC-S); ``None``: the class's
+            :attr:`nullspace_term`.
         damping: Damping near singular tasks.
         v_F0: Initial estimate (m,) [m/s].
         fast: Use the compiled kernel (:mod:`pinfollow.kernels`): ``None`` when it
@@ -86,6 +88,10 @@ class IntentFilterFollower(Follower):
     type_name = "intent-filter"
     condition = "PC"
     parameters = (ALPHA, INITIAL_ESTIMATE)
+    #: Whether the synergy term ``J_F# v_F`` and the null-space term ``N_F q̂̇`` of eq. 6
+    #: line 2 are on by default (the ablations PC-S and PC-N switch one off).
+    synergy_term: bool = True
+    nullspace_term: bool = True
 
     def __init__(
         self,
@@ -96,8 +102,8 @@ class IntentFilterFollower(Follower):
         weights: np.ndarray,
         alpha: float,
         *,
-        use_synergy: bool = True,
-        use_nullspace: bool = True,
+        use_synergy: bool | None = None,
+        use_nullspace: bool | None = None,
         damping: Damping = DEFAULT_DAMPING,
         v_F0: np.ndarray | None = None,
         fast: bool | None = None,
@@ -106,10 +112,10 @@ class IntentFilterFollower(Follower):
         if isinstance(alpha, bool) or not (alpha > 0 and np.isfinite(alpha)):
             raise PinfollowError(f"alpha must be a positive number; got {alpha!r}")
         self.alpha = float(alpha)
-        self.use_synergy = use_synergy
-        self.use_nullspace = use_nullspace
+        self.use_synergy = self.synergy_term if use_synergy is None else use_synergy
+        self.use_nullspace = self.nullspace_term if use_nullspace is None else use_nullspace
         self.inverse = WeightedInverse(weights, damping)
-        if not use_synergy:
+        if not self.use_synergy:
             self.v_F0 = np.zeros(task.dim)
             self.v_F = self.v_F0.copy()
         self._active = partition.active_idx
