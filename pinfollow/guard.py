@@ -414,6 +414,7 @@ class Guard(Controller):
             self._inv_w.tolist(), self._n_l,
             None if self._speeds is None else self._speeds.tolist(),
             s.max_task_speed, s.task_speed_factor, s.singular_threshold,
+            self.follower.float_tick(),
         )  # fmt: skip
 
     def step(self, q, xdot, dt, qdot=None):  # noqa: D102 (see Controller and the module docstring)
@@ -495,6 +496,7 @@ class Guard(Controller):
             max_speed,
             factor,
             eps,
+            float_tick,
         ) = plain
         if (
             q.dtype is not _F64
@@ -537,7 +539,12 @@ class Guard(Controller):
         counts["near_singular_task"] += int(sigma < eps)
         self._ticks += 1
         self._consecutive = 0
-        u = self._inner_step(q, xdot, dt, qdot, rec)
+        # the follower's own tick on the same floats (its declared hook), else its step
+        u = None if float_tick is None else float_tick(q, xs, dt, rows, A, sigma)
+        if u is None:
+            u = self._inner_step(q, xdot, dt, qdot, rec)
+        else:
+            rec[2] = self.follower.last_damping
         us = u.tolist()
         if not math.isfinite(sum(us)):
             return self._finish(q, J, u, dt, 0, rec)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -15,6 +16,13 @@ import yaml
 from hypothesis import settings
 
 import pinfollow as pf
+
+# A suite started in the background of a non-interactive shell (``cmd &``) inherits SIGINT
+# ignored, and so would every process it starts: the tests of Ctrl-C (SIGINT to a sweep,
+# an experiment, a viewer's owner) need their processes to see it as a terminal's Ctrl-C.
+# A handler set here becomes the default disposition in the processes the tests start.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 # CI draws the same examples at every run (a red CI then means a real change); locally
 # hypothesis explores new examples each time.

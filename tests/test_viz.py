@@ -291,3 +291,63 @@ def test_core_does_not_import_meshcat():
         [sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True
     ).stdout
     assert out.strip() == "False"
+
+
+# -- the screenshot's browser: killed when it hangs, started again -------------------------
+
+HANGING_BROWSER = """#!/bin/sh
+# a stand-in for Chromium: hangs (with a child, as Chromium has) until its marker exists,
+# then writes the screenshot it is asked for and exits
+marker="$0.marker"
+for arg in "$@"; do
+  case "$arg" in --screenshot=*) shot="${arg#--screenshot=}" ;; esac
+done
+if [ ! -e "$marker" ] || [ -n "$ALWAYS_HANG" ]; then
+  : > "$marker"
+  sleep 60 &
+  echo $! > "$0.child"
+  wait
+fi
+printf 'PNG' > "$shot"
+"""
+
+
+def _browser(tmp_path: Path) -> Path:
+    exe = tmp_path / "browser.sh"
+    exe.write_text(HANGING_BROWSER)
+    exe.chmod(0o755)
+    return exe
+
+
+def _alive(pid: int) -> bool:
+    """Running (a zombie left to an init that does not reap counts as gone)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+    return state != "Z"
+
+
+def test_a_hanging_browser_is_killed_with_its_children_and_started_again(tmp_path):
+    from pinfollow.viz.snapshot import screenshot
+
+    exe = _browser(tmp_path)
+    page = tmp_path / "page.html"
+    page.write_text("<html></html>")
+    png = screenshot(page, tmp_path / "shot.png", chromium=str(exe), timeout=2, attempts=2)
+    assert png.read_bytes() == b"PNG"
+    child = int((tmp_path / "browser.sh.child").read_text())
+    assert not _alive(child), "the hung browser's child outlived it"
+
+
+def test_a_browser_that_always_hangs_is_a_clear_error(tmp_path, monkeypatch):
+    from pinfollow.errors import PinfollowError
+    from pinfollow.viz.snapshot import screenshot
+
+    exe = _browser(tmp_path)
+    monkeypatch.setenv("ALWAYS_HANG", "1")
+    page = tmp_path / "page.html"
+    page.write_text("<html></html>")
+    with pytest.raises(PinfollowError, match=r"did not finish within 1 s \(2 attempt\(s\)\)"):
+        screenshot(page, tmp_path / "shot.png", chromium=str(exe), timeout=1, attempts=2)
+    assert not (tmp_path / "shot.png").exists()

@@ -24,7 +24,7 @@ import abc
 import inspect
 import math
 import numbers
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
@@ -94,6 +94,13 @@ def as_tick(dt: Any) -> float:
     if not (value > 0 and math.isfinite(value)):
         raise MeasurementError(f"dt must be a positive number of seconds; got {dt!r}")
     return value
+
+
+#: :meth:`Follower.float_tick`'s function: ``(q, xdot, dt, rows, A, sigma) -> command | None``.
+FloatTick = Callable[
+    [np.ndarray, list[float], float, list[list[float]], list[list[float]], float],
+    "np.ndarray | None",
+]
 
 
 class Follower(abc.ABC):
@@ -271,6 +278,21 @@ class Follower(abc.ABC):
         this plan (posture velocity computed in the kernel) returns the plan, and the
         safety stage then runs both in one compiled call; ``None`` (the default) makes the
         stage call :meth:`step`.
+        """
+        return None
+
+    def float_tick(self) -> FloatTick | None:
+        """This follower's :meth:`step` on Python floats, for the safety stage's plain tick.
+
+        Without the compiled kernels the safety stage checks a tick on Python floats
+        (:mod:`pinfollow.smallmath`): it evaluates the task Jacobian ``J`` of the active
+        joints, ``A = J W⁻¹ Jᵀ`` with :attr:`weights` and its smallest eigenvalue σ. A
+        follower whose step needs no more than these returns a function
+        ``tick(q, xdot, dt, rows, A, sigma)`` (``rows``: ``J`` as lists, ``xdot`` the
+        measured task velocity as a list, already checked) that does what :meth:`step`
+        does and returns its command, or ``None`` — before changing any state — when it
+        cannot (the stage then calls :meth:`step`). ``None`` (the default): the stage
+        always calls :meth:`step`.
         """
         return None
 

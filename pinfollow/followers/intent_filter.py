@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
+from operator import mul
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
-from .. import kernels
+from .. import kernels, smallmath
 from ..errors import PinfollowError
 from ..inverse import DEFAULT_DAMPING, Damping, WeightedInverse
 from ..kinematics import compiled_plan
@@ -16,7 +17,7 @@ from ..parameters import AgentContext, Parameter
 from ..partition import JointPartition
 from ..posture import Posture
 from ..task import FrameTask
-from .base import Follower
+from .base import FloatTick, Follower
 
 _F64 = np.dtype(np.float64)
 # looked up once: the compiled tick is a few microseconds, each lookup tens of nanoseconds
@@ -123,6 +124,10 @@ class IntentFilterFollower(Follower):
         self._q_shape, self._x_shape = (model.nq,), (task.dim,)
         self._data, self._frame_id = self.kinematics.data, task.frame_id
         self.compiled = self._compiled_plan(fast)
+        self._inv_w_list = self.inverse._inv_w.tolist()
+        # the tick on Python floats applies: m <= 3 rows, every weight positive and finite
+        inv = self.inverse
+        self._float_ok = task.dim <= 3 and inv.all_moving and not inv.zero
 
     @classmethod
     def from_config(cls, ctx: AgentContext, params: Mapping[str, Any]) -> Follower:
@@ -246,11 +251,70 @@ class IntentFilterFollower(Follower):
         return qdot_F
 
     def step_plain(self, q: Any, xdot: Any, dt: Any) -> np.ndarray:
-        """:meth:`step` in plain NumPy: the reference the compiled kernel is tested against."""
+        """:meth:`step` without the kernels: the reference the compiled kernel is tested against.
+
+        For a task of m ≤ 3 rows with positive finite weights the tick runs on Python
+        floats (:meth:`_float_step`, the same arithmetic as the safety stage's plain
+        tick, so that a guarded run that never saturates equals the bare follower's bit
+        for bit); otherwise, and at the first tick (no ``xdot`` yet), in NumPy.
+        """
         q, xdot, dt = self.check_measurement(q, xdot, dt)
+        if xdot is not None and self._float_ok:
+            rows = self.kinematics.jacobian(q).tolist()
+            A = smallmath.gram(rows, self._inv_w_list, len(self._inv_w_list))
+            u = self._float_step(q, xdot.tolist(), dt, rows, A, smallmath.smallest_eigenvalue(A))
+            if u is not None:
+                return u
         if xdot is not None:
             self.update_estimate(xdot, dt)
         return self._command(q)
+
+    def float_tick(self) -> FloatTick | None:  # noqa: D102 (see Follower)
+        return self._float_step if self.compiled is None and self._float_ok else None
+
+    def _float_step(
+        self,
+        q: np.ndarray,
+        xdot: list[float],
+        dt: float,
+        rows: list[list[float]],
+        A: list[list[float]],
+        sigma: float,
+    ) -> np.ndarray | None:
+        """:meth:`step_plain` on Python floats, from the safety stage's ``J`` and ``A``.
+
+        Eq. 6 line 3, then eq. 6 line 2 through eq. 4: ``r = v_F − J q̂̇``,
+        ``(A + λ²I) y = r``, ``q̇ = q̂̇ + W⁻¹ Jᵀ y`` (the arithmetic of
+        :meth:`pinfollow.inverse.WeightedInverse.solve`, held to it by
+        ``tests/test_guard_fast.py``). ``None``, with nothing changed, at an exactly
+        singular undamped task (the plain step's pseudo-inverse handles it).
+        """
+        inv = self.inverse
+        lam2 = inv.damping.factor(sigma)
+        if lam2 <= 0.0 and sigma <= 0.0:
+            return None
+        inv.last_sigma, inv.last_damping = sigma, lam2
+        v = self.v_F
+        if self.use_synergy:
+            a = estimate_step(self.alpha, dt)
+            v[:] = [vi - a * (vi - xi) for vi, xi in zip(v.tolist(), xdot, strict=True)]
+        r = v.tolist()
+        hat = None
+        if self.use_nullspace:
+            hat = self.posture.velocity(q)[self._active].tolist()
+            r = [ri - sum(map(mul, row, hat)) for ri, row in zip(r, rows, strict=True)]
+        if lam2 > 0.0:
+            A = [[a + lam2 if i == k else a for k, a in enumerate(row)] for i, row in enumerate(A)]
+        y = smallmath.solve_spd(A, r)
+        inv_w = self._inv_w_list
+        # Δ_j = Σ_i (J_ij w_j⁻¹) y_i over the follower's columns, as (J W⁻¹)ᵀ y
+        out = [
+            sum(row[j] * inv_w[j] * yi for row, yi in zip(rows, y, strict=True))
+            for j in range(self._follower.start, self._follower.stop)
+        ]
+        if hat is not None:
+            out = [h + d for h, d in zip(hat[self._follower], out, strict=True)]
+        return np.array(out)
 
     def _command(self, q: np.ndarray) -> np.ndarray:
         """``q̇_F = J_F# v_F + N_F q̂̇`` at ``q`` with the current estimate (eq. 6 line 2)."""

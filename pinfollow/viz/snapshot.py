@@ -7,8 +7,10 @@ of a run (its final state, animation paused) and renders it to a PNG.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -49,9 +51,15 @@ def screenshot(
     size: tuple[int, int] = (1000, 700),
     virtual_time_ms: int = 5000,
     chromium: str | None = None,
-    timeout: float = 120.0,
+    timeout: float = 30.0,
+    attempts: int = 3,
 ) -> Path:
     """Render an HTML file to a PNG with headless Chromium.
+
+    Headless Chromium now and then never exits after ``--virtual-time-budget`` (three shots
+    in twenty here, on a 2-core machine): a browser that has not finished within
+    ``timeout`` is killed with all its processes, its screenshot kept if it wrote one, and
+    otherwise started again, up to ``attempts`` times.
 
     Args:
         page: The HTML file.
@@ -59,7 +67,8 @@ def screenshot(
         size: Window width and height [px].
         virtual_time_ms: Page time Chromium lets pass before the shot (lets three.js draw).
         chromium: The browser executable (default: :func:`find_chromium`).
-        timeout: Seconds before the browser is killed.
+        timeout: Seconds before a browser is killed.
+        attempts: How many browsers to start at most.
 
     Raises:
         PinfollowError: When no Chromium is found or it writes no image.
@@ -69,29 +78,51 @@ def screenshot(
         raise PinfollowError("no Chromium found (on Debian: apt-get install chromium)")
     png = Path(png).resolve()
     png.parent.mkdir(parents=True, exist_ok=True)
-    png.unlink(missing_ok=True)
-    with tempfile.TemporaryDirectory(prefix="pinfollow-chromium-") as profile:
-        cmd = [
-            exe,
-            *CHROMIUM_FLAGS,
-            f"--user-data-dir={profile}",
-            f"--window-size={size[0]},{size[1]}",
-            f"--virtual-time-budget={virtual_time_ms}",
-            f"--screenshot={png}",
-            Path(page).resolve().as_uri(),
-        ]
-        try:
-            proc = subprocess.run(
-                cmd, stdin=subprocess.DEVNULL, capture_output=True, timeout=timeout, check=False
-            )
-        except subprocess.TimeoutExpired as exc:
-            raise PinfollowError(f"Chromium did not finish within {timeout:.0f} s") from exc
-    if not png.is_file():
-        tail = proc.stderr.decode(errors="replace").strip().splitlines()[-3:]
-        raise PinfollowError(
-            f"Chromium wrote no screenshot (exit {proc.returncode}): {' | '.join(tail)}"
-        )
-    return png
+    failure = ""
+    for _ in range(max(1, attempts)):
+        png.unlink(missing_ok=True)
+        with tempfile.TemporaryDirectory(prefix="pinfollow-chromium-") as profile:
+            cmd = [
+                exe,
+                *CHROMIUM_FLAGS,
+                f"--user-data-dir={profile}",
+                f"--window-size={size[0]},{size[1]}",
+                f"--virtual-time-budget={virtual_time_ms}",
+                f"--screenshot={png}",
+                Path(page).resolve().as_uri(),
+            ]
+            code, err = _run_browser(cmd, timeout)
+        if png.is_file() and png.stat().st_size > 0:
+            return png
+        if code is None:
+            failure = f"Chromium did not finish within {timeout:.0f} s"
+        else:
+            tail = err.decode(errors="replace").strip().splitlines()[-3:]
+            failure = f"Chromium wrote no screenshot (exit {code}): {' | '.join(tail)}"
+    raise PinfollowError(f"{failure} ({max(1, attempts)} attempt(s))")
+
+
+def _run_browser(cmd: list[str], timeout: float) -> tuple[int | None, bytes]:
+    """Run a browser in its own session; kill the whole session after ``timeout`` s.
+
+    Returns:
+        The exit status (``None`` when it was killed) and its stderr.
+    """
+    proc = subprocess.Popen(
+        cmd,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
+    try:
+        _, err = proc.communicate(timeout=timeout)
+        return proc.returncode, err
+    except subprocess.TimeoutExpired:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+        _, err = proc.communicate()
+        return None, err
 
 
 def main(argv: list[str] | None = None) -> int:
