@@ -191,4 +191,4 @@ def test_bare_and_guarded_cap_a_late_tick_the_same_way():
     w = alone.step(Q, 2 * XDOT, 0.5)
     np.testing.assert_array_equal(guarded.v_F, alone.v_F)
     np.testing.assert_allclose(guarded.v_F, 2 * XDOT, rtol=0, atol=1e-15)
-    np.testing.assert_array_equal(u, w)
+    np.testing.assert_allclose(u, w, rtol=1e-12, atol=1e-15)  # floats or NumPy: to rounding

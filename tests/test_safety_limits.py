@@ -50,9 +50,13 @@ def test_velocity_bounds_contain_zero_and_respect_position_limits():
 
 def test_default_runs_are_unchanged_by_the_guard():
     for path in (PAPER_3LINK, DEFAULT):
-        a = pf.simulate(pf.load_config(path))
+        guarded = pf.load_config(path)
+        a = pf.simulate(guarded)
         b = pf.simulate(pf.load_config(path, {"guard.enabled": False}))
-        np.testing.assert_array_equal(a.qdot, b.qdot)
+        if guarded.controller.compiled is not None:  # one kernel holds both
+            np.testing.assert_array_equal(a.qdot, b.qdot)
+        else:  # the guarded tick on floats, the bare one in NumPy: equal to rounding
+            np.testing.assert_allclose(a.qdot, b.qdot, rtol=1e-12, atol=1e-15)
         assert a.extra["sat.elbow"].sum() == 0
 
 

@@ -251,20 +251,8 @@ class IntentFilterFollower(Follower):
         return qdot_F
 
     def step_plain(self, q: Any, xdot: Any, dt: Any) -> np.ndarray:
-        """:meth:`step` without the kernels: the reference the compiled kernel is tested against.
-
-        For a task of m ≤ 3 rows with positive finite weights the tick runs on Python
-        floats (:meth:`_float_step`, the same arithmetic as the safety stage's plain
-        tick, so that a guarded run that never saturates equals the bare follower's bit
-        for bit); otherwise, and at the first tick (no ``xdot`` yet), in NumPy.
-        """
+        """:meth:`step` in plain NumPy: the reference the compiled kernel is tested against."""
         q, xdot, dt = self.check_measurement(q, xdot, dt)
-        if xdot is not None and self._float_ok:
-            rows = self.kinematics.jacobian(q).tolist()
-            A = smallmath.gram(rows, self._inv_w_list, len(self._inv_w_list))
-            u = self._float_step(q, xdot.tolist(), dt, rows, A, smallmath.smallest_eigenvalue(A))
-            if u is not None:
-                return u
         if xdot is not None:
             self.update_estimate(xdot, dt)
         return self._command(q)
@@ -282,6 +270,11 @@ class IntentFilterFollower(Follower):
         sigma: float,
     ) -> np.ndarray | None:
         """:meth:`step_plain` on Python floats, from the safety stage's ``J`` and ``A``.
+
+        The safety stage's plain tick has ``J``, ``A = J W⁻¹ Jᵀ`` and σ on floats already;
+        from them the follower's tick costs a few microseconds more (the bare step keeps
+        NumPy, which is faster when it has to compute ``A`` itself). The two agree to
+        rounding (1e-12, ``tests/test_guard_fast.py``), not bit for bit.
 
         Eq. 6 line 3, then eq. 6 line 2 through eq. 4: ``r = v_F − J q̂̇``,
         ``(A + λ²I) y = r``, ``q̇ = q̂̇ + W⁻¹ Jᵀ y`` (the arithmetic of
