@@ -1,8 +1,8 @@
 """A run folder written as one unit: it always holds one run, and says when it is incomplete.
 
 A run's files (``config.yaml``, ``trajectory.csv``, ``metrics.json``, plots) are written
-into a *staging folder* next to the target, ``.NAME.staging-PID@HOST-XXXX`` in the same parent,
-which holds a marker file :data:`INCOMPLETE` from the moment it is made:
+into a *staging folder* next to the target, ``.<name>.staging-<pid>@<host>-<random>`` in
+the same parent, which holds a marker file :data:`INCOMPLETE` from the moment it is made:
 
 * **success** (:meth:`RunFolder.commit`): the marker is removed and the staging folder
   renamed to ``NAME`` (a previous ``NAME`` is first renamed aside, then removed). A reader
@@ -50,7 +50,7 @@ from .pids import pid_alive
 
 #: Marker file of a folder that does not hold a complete run (its text says why).
 INCOMPLETE = "INCOMPLETE"
-#: Infix of a staging folder's name (``.NAME.staging-PID-XXXX``).
+#: Infix of a staging folder's name (``.<name>.staging-<pid>@<host>-<random>``).
 STAGING = ".staging-"
 #: Infix of a replaced folder's name while it is being removed.
 REPLACED = ".replaced-"
@@ -65,7 +65,7 @@ def _owner_tag() -> str:
 
 
 def _owner_pid(name: str, infix: str) -> int | None:
-    """The process id in ``.NAME<infix>PID@HOST-XXXX`` when HOST is this machine, else ``None``."""
+    """The ``<pid>`` of ``.<name><infix><pid>@<host>-<random>`` if ``<host>`` is this machine."""
     _, _, rest = name.partition(infix)
     pid, at, tail = rest.partition("@")
     host, dash, _ = tail.rpartition("-")

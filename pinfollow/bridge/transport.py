@@ -28,19 +28,16 @@ class ServeEnd(Protocol):
 
     def receive(self, timeout: float) -> Incoming | None:
         """The next message, or ``None`` after ``timeout`` [s]."""
-        ...
 
     def welcome(
         self, peer: Peer, session: int, stamp_ns: int, rate_hz: float, watchdog_s: float
     ) -> None:
         """Accept a session."""
-        ...
 
     def reject(
         self, peer: Peer, session: int, seq: int, stamp_ns: int, reason: int, text: str
     ) -> None:
         """Refuse a HELLO or a measurement."""
-        ...
 
     def command(
         self,
@@ -54,15 +51,12 @@ class ServeEnd(Protocol):
         v_F: np.ndarray,
     ) -> None:
         """Answer a measurement."""
-        ...
 
     def bye(self, peer: Peer, session: int, seq: int, stamp_ns: int) -> None:
         """End a session."""
-        ...
 
     def close(self) -> None:
         """Release the transport."""
-        ...
 
 
 class DeviceEnd(Protocol):
@@ -72,22 +66,17 @@ class DeviceEnd(Protocol):
 
     def hello(self, session: int, stamp_ns: int, rate_hz: float, qdot: bool) -> None:
         """Ask for a session."""
-        ...
 
     def measurement(
         self, session: int, seq: int, stamp_ns: int, q: np.ndarray, qdot: np.ndarray | None
     ) -> None:
         """Send one tick's measurement."""
-        ...
 
     def receive(self, timeout: float) -> Message | PacketError | None:
         """The next message from serve, or ``None`` after ``timeout`` [s]."""
-        ...
 
     def bye(self, session: int, seq: int, stamp_ns: int) -> None:
         """End the session."""
-        ...
 
     def close(self) -> None:
         """Release the transport."""
-        ...

@@ -6,11 +6,11 @@ starts :mod:`pinfollow.viz._serve` instead: output goes to a log file, both sock
 bound to 127.0.0.1 on free ports, and the process is stopped when the context exits, at
 interpreter exit, on SIGTERM/SIGHUP, and by itself when its parent dies.
 
-The log and the ready file live in a temporary folder ``pinfollow-viewer-PID-XXXX``
-(PID: the owner's process). It is removed when the server is closed; when the owner is
-killed outright (SIGKILL) the server removes it as it exits, and when both were killed,
-the next :meth:`ViewerServer.start` removes folders of owners and servers that are gone
-(:func:`sweep_stale_folders`).
+The log and the ready file live in a temporary folder ``pinfollow-viewer-<pid>-<random>``
+(``<pid>``: the owner's process; ``<random>``: :mod:`tempfile`'s suffix). It is removed
+when the server is closed; when the owner is killed outright (SIGKILL) the server
+removes it as it exits, and when both were killed, the next :meth:`ViewerServer.start`
+removes folders of owners and servers that are gone (:func:`sweep_stale_folders`).
 """
 
 from __future__ import annotations
@@ -70,7 +70,7 @@ def _install_signal_handlers() -> None:
 def sweep_stale_folders(root: str | os.PathLike[str] | None = None) -> list[Path]:
     """Remove viewer folders whose owner and server processes are both gone.
 
-    Only this user's folders named ``pinfollow-viewer-PID-XXXX`` are considered; the
+    Only this user's folders named ``pinfollow-viewer-<pid>-<random>`` are considered; the
     server's pid is read from the folder's ready file (a folder without one is removed
     once its owner is gone).
 
