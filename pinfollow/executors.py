@@ -32,13 +32,12 @@ from collections.abc import Callable, Iterator
 from typing import Any
 
 from .errors import ClusterError
-from .scheduler_options import DEFAULT_CLUSTER_TIMEOUT, add_scheduler_options, check_jobs
+from .scheduler_options import DEFAULT_CLUSTER_TIMEOUT, check_jobs
 
 __all__ = [
     "DEFAULT_CLUSTER_TIMEOUT",
     "InProcessExecutor",
     "LocalPool",
-    "add_scheduler_options",
     "check_jobs",
     "make_executor",
 ]

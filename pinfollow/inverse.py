@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from operator import mul
 
 import numpy as np
 
@@ -114,6 +115,9 @@ class WeightedInverse:
         self.last_sigma = math.inf
         # this inverse with some columns held (infinite weight), by held columns
         self._holding: dict[tuple[int, ...], WeightedInverse] = {}
+        #: :meth:`solve_floats` applies: every weight positive and finite.
+        self.floats_apply = self.all_moving and not self.zero
+        self._inv_w_list = self._inv_w.tolist()
 
     def _reduced(self, J: np.ndarray) -> np.ndarray:
         return J if self.all_moving else J[:, self.moving]
@@ -173,6 +177,54 @@ class WeightedInverse:
         out = frozen.solve(J, v - J[:, cols] @ held_velocity, qdot_hat)
         out[cols] = held_velocity
         return out
+
+    def solve_floats(
+        self,
+        rows: list[list[float]],
+        v: list[float],
+        qdot_hat: list[float] | None,
+        A: list[list[float]],
+        sigma: float,
+        cols: slice,
+    ) -> list[float] | None:
+        """:meth:`solve` on Python floats, given ``A = J W⁻¹ Jᵀ`` and its smallest eigenvalue.
+
+        For a task of m ≤ 3 rows when :attr:`floats_apply` (every weight positive and
+        finite): ``r = v − J q̂̇``, ``(A + λ²I) y = r``, ``q̇ = q̂̇ + W⁻¹ Jᵀ y``, the arithmetic
+        of :meth:`solve` (equal to it to rounding, ``tests/test_guard_fast.py``), for a
+        caller that has ``J``, ``A`` and σ on floats already (the safety stage's plain tick).
+
+        Args:
+            rows: The m rows of ``J`` (m × n).
+            v: Desired task velocity (m,).
+            qdot_hat: Preferred joint velocity (n,), or ``None`` for zero.
+            A: ``J W⁻¹ Jᵀ`` with this W (m × m).
+            sigma: Its smallest eigenvalue.
+            cols: Which entries of the result to return.
+
+        Returns:
+            Those entries, or ``None`` (nothing recorded) at an exactly singular task
+            without damping, which needs :meth:`solve`'s pseudo-inverse.
+        """
+        lam2 = self.damping.factor(sigma)
+        if lam2 <= 0.0 and sigma <= 0.0:
+            return None
+        self.last_sigma, self.last_damping = sigma, lam2
+        r = v
+        if qdot_hat is not None:
+            r = [vi - sum(map(mul, row, qdot_hat)) for vi, row in zip(v, rows, strict=True)]
+        if lam2 > 0.0:
+            A = [[a + lam2 if i == k else a for k, a in enumerate(row)] for i, row in enumerate(A)]
+        y = smallmath.solve_spd(A, r)
+        inv_w = self._inv_w_list
+        # Δ_j = Σ_i (J_ij w_j⁻¹) y_i, as (J W⁻¹)ᵀ y
+        out = [
+            sum(row[j] * inv_w[j] * yi for row, yi in zip(rows, y, strict=True))
+            for j in range(*cols.indices(self.n))
+        ]
+        if qdot_hat is None:
+            return out
+        return [h + d for h, d in zip(qdot_hat[cols], out, strict=True)]
 
     def _delta(self, Jm: np.ndarray, r: np.ndarray) -> np.ndarray:
         """Δ minimising ½ΔᵀWΔ subject to JΔ = r (damped near singularities)."""

@@ -137,12 +137,8 @@ def package_dirs_for(urdf_path: Path) -> list[Path]:
     """Extra package dirs a URDF of example-robot-data needs for its meshes.
 
     example-robot-data's meshes are named ``package://example-robot-data/robots/...``,
-    resolved against the ``share`` folder two levels above ``robots``. A bundled model
-    needs none, and is answered without looking for the distribution (a scan of its file
-    list, about 25 ms of a single run's start-up).
+    resolved against the ``share`` folder two levels above ``robots``.
     """
-    if urdf_path.resolve().is_relative_to(urdf_dir().resolve()):
-        return []
     try:
         robots = example_robot_data_dir()
     except ModelError:

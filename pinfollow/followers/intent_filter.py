@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from operator import mul
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
-from .. import kernels, smallmath
+from .. import kernels
 from ..errors import PinfollowError
 from ..inverse import DEFAULT_DAMPING, Damping, WeightedInverse
 from ..kinematics import compiled_plan
@@ -124,10 +123,8 @@ class IntentFilterFollower(Follower):
         self._q_shape, self._x_shape = (model.nq,), (task.dim,)
         self._data, self._frame_id = self.kinematics.data, task.frame_id
         self.compiled = self._compiled_plan(fast)
-        self._inv_w_list = self.inverse._inv_w.tolist()
         # the tick on Python floats applies: m <= 3 rows, every weight positive and finite
-        inv = self.inverse
-        self._float_ok = task.dim <= 3 and inv.all_moving and not inv.zero
+        self._float_ok = task.dim <= 3 and self.inverse.floats_apply
 
     @classmethod
     def from_config(cls, ctx: AgentContext, params: Mapping[str, Any]) -> Follower:
@@ -269,44 +266,24 @@ class IntentFilterFollower(Follower):
         A: list[list[float]],
         sigma: float,
     ) -> np.ndarray | None:
-        """:meth:`step_plain` on Python floats, from the safety stage's ``J`` and ``A``.
+        """:meth:`step_plain` on Python floats, from the safety stage's ``J``, ``A`` and σ.
 
-        The safety stage's plain tick has ``J``, ``A = J W⁻¹ Jᵀ`` and σ on floats already;
-        from them the follower's tick costs a few microseconds more (the bare step keeps
-        NumPy, which is faster when it has to compute ``A`` itself). The two agree to
-        rounding (1e-12, ``tests/test_guard_fast.py``), not bit for bit.
-
-        Eq. 6 line 3, then eq. 6 line 2 through eq. 4: ``r = v_F − J q̂̇``,
-        ``(A + λ²I) y = r``, ``q̇ = q̂̇ + W⁻¹ Jᵀ y`` (the arithmetic of
-        :meth:`pinfollow.inverse.WeightedInverse.solve`, held to it by
-        ``tests/test_guard_fast.py``). ``None``, with nothing changed, at an exactly
-        singular undamped task (the plain step's pseudo-inverse handles it).
+        Eq. 6 line 3 on floats, then eq. 6 line 2 by
+        :meth:`pinfollow.inverse.WeightedInverse.solve_floats`. Equal to :meth:`step_plain`
+        to rounding (``tests/test_guard_fast.py``); the bare step keeps NumPy, which is
+        faster when it has to compute ``A`` itself. ``None``, with nothing changed, where
+        the float solve does not apply (an exactly singular undamped task).
         """
-        inv = self.inverse
-        lam2 = inv.damping.factor(sigma)
-        if lam2 <= 0.0 and sigma <= 0.0:
-            return None
-        inv.last_sigma, inv.last_damping = sigma, lam2
-        v = self.v_F
+        v = self.v_F.tolist()
         if self.use_synergy:
             a = estimate_step(self.alpha, dt)
-            v[:] = [vi - a * (vi - xi) for vi, xi in zip(v.tolist(), xdot, strict=True)]
-        r = v.tolist()
-        hat = None
-        if self.use_nullspace:
-            hat = self.posture.velocity(q)[self._active].tolist()
-            r = [ri - sum(map(mul, row, hat)) for ri, row in zip(r, rows, strict=True)]
-        if lam2 > 0.0:
-            A = [[a + lam2 if i == k else a for k, a in enumerate(row)] for i, row in enumerate(A)]
-        y = smallmath.solve_spd(A, r)
-        inv_w = self._inv_w_list
-        # Δ_j = Σ_i (J_ij w_j⁻¹) y_i over the follower's columns, as (J W⁻¹)ᵀ y
-        out = [
-            sum(row[j] * inv_w[j] * yi for row, yi in zip(rows, y, strict=True))
-            for j in range(self._follower.start, self._follower.stop)
-        ]
-        if hat is not None:
-            out = [h + d for h, d in zip(hat[self._follower], out, strict=True)]
+            v = [vi - a * (vi - xi) for vi, xi in zip(v, xdot, strict=True)]
+        hat = self.posture.velocity(q)[self._active].tolist() if self.use_nullspace else None
+        out = self.inverse.solve_floats(rows, v, hat, A, sigma, self._follower)
+        if out is None:
+            return None
+        if self.use_synergy:
+            self.v_F[:] = v
         return np.array(out)
 
     def _command(self, q: np.ndarray) -> np.ndarray:
