@@ -49,6 +49,7 @@ def test_the_usual_layout_is_the_folder_the_distribution_lists(monkeypatch) -> N
     monkeypatch.delenv(ENV_EXAMPLE_ROBOT_DATA, raising=False)
     models._installed_robots_dir.cache_clear()
     quick = models._installed_robots_dir()
+    assert models._CMEEL_PREFIX in quick.parts  # the quick look found it (pip's layout)
     monkeypatch.setattr(models, "_CMEEL_PREFIX", "no-such-prefix-folder")
     models._installed_robots_dir.cache_clear()
     try:
