@@ -4,18 +4,30 @@ The controller of Khoramshahi, Morel and Jarrassé, "Intent-aware control in kin
 redundant systems: Towards collaborative wearable robots" (ICRA 2021), on Pinocchio.
 """
 
+from .agents.base import AgentContext
+from .agents.parameters import Parameter
 from .config import PinfollowWarning, build_scenario, load_config
-from .controller import Controller
+from .control.controller import Controller
+from .control.guard import Guard, GuardSettings
 from .errors import (
+    AgentTypeError,
+    ClusterError,
     ConfigError,
+    EnvironmentMismatchError,
     IncompleteRunError,
+    InputChangedError,
     MeasurementError,
     ModelError,
     OutputError,
+    PacketError,
     PartitionError,
     PinfollowError,
+    RecordingError,
+    Terminated,
     UnknownFrameError,
     UnknownJointError,
+    ViewerError,
+    ViewerUnavailableError,
 )
 from .followers import (
     CentralizedFollower,
@@ -26,33 +38,35 @@ from .followers import (
     NullspaceOnlyFollower,
     SynergyOnlyFollower,
 )
-from .guard import Guard, GuardSettings
-from .inverse import Damping, WeightedInverse, weighted_pseudoinverse
+from .law.inverse import Damping, WeightedInverse, weighted_pseudoinverse
+from .law.partition import JointPartition, tangent_vector
+from .law.posture import Posture, posture_from_names
+from .law.task import FrameTask
 from .leaders import Leader, PaperLeader, RecordedLeader, SimulatedHuman
-from .loop import simulate
-from .metrics import compute_metrics
-from .parameters import AgentContext, Parameter
-from .partition import JointPartition, tangent_vector
-from .posture import Posture, posture_from_names
-from .robot import Robot, load_robot
-from .scenario import Scenario
-from .task import FrameTask
-from .trajectory import Trajectory
+from .models.robot import Robot, load_robot
+from .sim.loop import simulate
+from .sim.metrics import compute_metrics
+from .sim.scenario import Scenario
+from .sim.trajectory import Trajectory
 
 __version__ = "0.1.0"
 
 __all__ = [
     "AgentContext",
+    "AgentTypeError",
     "CentralizedFollower",
+    "ClusterError",
     "ConfigError",
     "Controller",
     "Damping",
+    "EnvironmentMismatchError",
     "FixedFollower",
     "Follower",
     "FrameTask",
     "Guard",
     "GuardSettings",
     "IncompleteRunError",
+    "InputChangedError",
     "IntentFilterFollower",
     "JointPartition",
     "Leader",
@@ -61,6 +75,7 @@ __all__ = [
     "ModelError",
     "NullspaceOnlyFollower",
     "OutputError",
+    "PacketError",
     "PaperLeader",
     "Parameter",
     "PartitionError",
@@ -68,13 +83,17 @@ __all__ = [
     "PinfollowWarning",
     "Posture",
     "RecordedLeader",
+    "RecordingError",
     "Robot",
     "Scenario",
     "SimulatedHuman",
     "SynergyOnlyFollower",
+    "Terminated",
     "Trajectory",
     "UnknownFrameError",
     "UnknownJointError",
+    "ViewerError",
+    "ViewerUnavailableError",
     "WeightedInverse",
     "build_scenario",
     "compute_metrics",

@@ -138,3 +138,43 @@ class MeasurementError(PinfollowError, ValueError):
 
 class ClusterError(PinfollowError):
     """A cluster cannot be used: Dask missing, no scheduler, no worker, other versions."""
+
+
+class AgentTypeError(PinfollowError):
+    """An agent type cannot be found, imported or used (the message says why)."""
+
+
+class RecordingError(PinfollowError):
+    """A recording cannot be used for the fit (the message names the file and the problem)."""
+
+
+class ViewerUnavailableError(PinfollowError, ImportError):
+    """The viewer's optional dependencies are not installed."""
+
+
+class ViewerError(PinfollowError, RuntimeError):
+    """The viewer server cannot be started, reached or stopped."""
+
+
+class PacketError(PinfollowError):
+    """A datagram that is not a valid message.
+
+    Attributes:
+        kind: Its class, one of :data:`PACKET_FAULTS`.
+    """
+
+    def __init__(self, kind: str, message: str):
+        super().__init__(message)
+        self.kind = kind
+
+
+class InputChangedError(PinfollowError):
+    """A file a run reads changed after the run was named (its record would not match)."""
+
+
+class EnvironmentMismatchError(PinfollowError):
+    """A worker computes with other code or other package versions than the client."""
+
+
+class Terminated(KeyboardInterrupt):
+    """The process received SIGTERM (handled as Ctrl-C)."""

@@ -32,10 +32,10 @@ from pathlib import Path
 
 from distributed import Client, LocalCluster
 
-from pinfollow.cluster import WARM_UP_PLUGIN, WarmUp
-from pinfollow.runinputs import pack
-from pinfollow.sweep import RunSpec, run_one, run_sweep
-from pinfollow.sweep.execute import warm_up
+from pinfollow.batch.cluster import WARM_UP_PLUGIN, WarmUp
+from pinfollow.batch.runinputs import pack
+from pinfollow.batch.sweep import RunSpec, run_one, run_sweep
+from pinfollow.batch.sweep.execute import warm_up
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "paper_3link.yaml"

@@ -1,7 +1,7 @@
 """Benchmark of `pinfollow fit` on synthetic persons whose true parameters are known.
 
 Persons are drawn as `pinfollow experiment` draws its participants
-(`pinfollow.human.draw_participants` around the config's median participant, motor noise
+(`pinfollow.agents.human.draw_participants` around the config's median participant, motor noise
 and delay on). For each person, two recordings of the whole protocol (HC and PC, 28
 targets, 168 s each) are made with `pinfollow run`, then `pinfollow fit` runs on them.
 Printed per person: the identified hip posture gain and delay against the truth, the
@@ -30,12 +30,12 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
+from pinfollow.agents.human import Participant, draw_participants  # noqa: E402
 from pinfollow.cli import main as cli  # noqa: E402
 from pinfollow.config import load_config, read_yaml  # noqa: E402
 from pinfollow.fit.personalise import fit_person  # noqa: E402
 from pinfollow.fit.report import write_outputs  # noqa: E402
-from pinfollow.human import Participant, draw_participants  # noqa: E402
-from pinfollow.loop import simulate  # noqa: E402
+from pinfollow.sim.loop import simulate  # noqa: E402
 
 CONFIG = REPO / "configs" / "experiment_3link.yaml"
 

@@ -4,7 +4,7 @@ Each scenario is simulated with the cap (``scenario.leader_speed_limit`` as the 
 builds it) and without it (``None``, the loop before the cap existed), alternately; the
 fastest wall time per step of each is printed, and the median of the paired ratios capped
 / uncapped — both measured in this process, so the ratio holds on a loaded machine. The
-runs of the bundled configs never reach the cap (``tests/test_reach.py``), so the ratio is
+runs of the bundled configs never reach the cap (``tests/law/test_reach.py``), so the ratio is
 the cost of the check alone.
 
     python scripts/bench_leader_cap.py [--repeats 15]

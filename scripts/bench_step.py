@@ -12,7 +12,7 @@ Figures (median over >= 2000 calls after warm-up, timed in batches of 20 calls):
   follower   one follower step: measurements in, joint velocities out, estimate updated
              (the intent filter itself, IntentFilterFollower.step)
   guarded    the same behind the safety stage the configs put around it
-             (scenario.controller, a pinfollow.guard.Guard: measurement checks, joint
+             (scenario.controller, a pinfollow.control.guard.Guard: measurement checks, joint
              limits, conditioning records)
   plain      the follower step without the compiled kernels (plain NumPy reference)
   loop       one whole simulated step (leader + follower + integrate + record)
@@ -37,8 +37,8 @@ import numpy as np
 import pinocchio as pin
 
 import pinfollow as pf
-from pinfollow import kernels
-from pinfollow.guard import Guard
+from pinfollow.control.guard import Guard
+from pinfollow.fast import kernels
 
 ROOT = Path(__file__).resolve().parent.parent
 MODELS = {

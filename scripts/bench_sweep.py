@@ -19,8 +19,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from pinfollow import kernels
-from pinfollow.sweep import run_sweep
+from pinfollow.batch.sweep import run_sweep
+from pinfollow.fast import kernels
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "paper_3link.yaml"

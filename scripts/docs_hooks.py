@@ -1,9 +1,9 @@
 """Hooks of the documentation site (``mkdocs.yml``, ``hooks:``).
 
 The agent tables of ``docs/config.md`` are written from the classes' declarations each time
-the site is built (:func:`pinfollow.docs_tables.render`), so a new follower or leader type
+the site is built (:func:`pinfollow.config.docs_tables.render`), so a new follower or leader type
 appears on the site with no edit of the page. The committed page holds the tables as they
-were last refreshed (``python -m pinfollow.docs_tables --write``), for readers of the
+were last refreshed (``python -m pinfollow.config.docs_tables --write``), for readers of the
 repository.
 """
 
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from pinfollow.docs_tables import render
+from pinfollow.config.docs_tables import render
 
 #: The page whose generated blocks are filled in.
 CONFIG_PAGE = "config.md"

@@ -23,12 +23,7 @@ sys.path.insert(0, str(REPO))
 from pinfollow.cli import main as cli  # noqa: E402
 from pinfollow.config import read_yaml  # noqa: E402
 from pinfollow.fit.executor import open_executor  # noqa: E402
-from pinfollow.fit.identify import (  # noqa: E402
-    base_participant,
-    identification_space,
-    identify,
-    policy_data,
-)
+from pinfollow.fit.identify import base_participant, identification_space, identify, policy_data  # noqa: E402
 from pinfollow.fit.recording import read_run_folder  # noqa: E402
 
 CONFIG = REPO / "configs" / "experiment_3link.yaml"

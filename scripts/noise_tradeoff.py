@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 import pinfollow as pf
-from pinfollow.noise import estimate_noise_gain
+from pinfollow.sim.noise import estimate_noise_gain
 
 ROOT = Path(__file__).resolve().parent.parent
 

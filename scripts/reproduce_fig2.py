@@ -22,7 +22,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import pinfollow as pf
-from pinfollow.sweep import mismatch_matrix, mismatch_table, plot_mismatch, run_sweep
+from pinfollow.batch.sweep import mismatch_matrix, mismatch_table, plot_mismatch, run_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "paper_1d.yaml"

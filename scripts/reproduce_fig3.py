@@ -22,7 +22,7 @@ import numpy as np
 from matplotlib.colors import LogNorm
 
 import pinfollow as pf
-from pinfollow.sweep import mismatch_matrix, mismatch_table, plot_mismatch, run_sweep
+from pinfollow.batch.sweep import mismatch_matrix, mismatch_table, plot_mismatch, run_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "paper_3link.yaml"

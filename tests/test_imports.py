@@ -1,10 +1,11 @@
-"""The package's import graph: no cycles, and the compiled kernels depend on nothing of ours.
+"""The package's import graph: its layers, no cycles, imports that only point down.
 
 Every ``import`` statement of every module counts, at the top or inside a function (a
-lazy import is still a dependency), except those under ``if TYPE_CHECKING:`` (they never
-run). Importing ``a.b.c`` imports the package ``a.b`` too, so that is an edge as well
-(unless ``a.b`` holds the importing module: it is being imported already); the root
-package ``pinfollow`` (whose ``__init__`` gathers the public API) is left out.
+lazy import is still a dependency), and under ``if TYPE_CHECKING:`` too (a type-only
+import is still a dependency of the reader's picture of the design). Importing ``a.b.c``
+imports the package ``a.b`` too, so that is an edge as well (unless ``a.b`` holds the
+importing module: it is being imported already); the root package ``pinfollow`` (whose
+``__init__`` gathers the public API) is left out.
 """
 
 from __future__ import annotations
@@ -30,25 +31,12 @@ def modules() -> dict[str, Path]:
     return {module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
 
 
-def _type_checking(node: ast.If) -> bool:
-    test = node.test
-    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
-        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
-    )
-
-
 def imported(name: str, path: Path, known: set[str]) -> set[str]:
     """The package's modules that ``name`` imports (with their parent packages)."""
     tree = ast.parse(path.read_text(), str(path))
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-    skip: set[int] = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.If) and _type_checking(node):
-            skip.update(id(n) for sub in node.body for n in ast.walk(sub))
     targets: set[str] = set()
     for node in ast.walk(tree):
-        if id(node) in skip:
-            continue
         if isinstance(node, ast.Import):
             targets.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom):
@@ -70,6 +58,21 @@ def imported(name: str, path: Path, known: set[str]) -> set[str]:
             if candidate in known and candidate != name and candidate not in own_packages:
                 out.add(candidate)
     return out
+
+
+#: The layers, lowest first (docs/api.md and each subpackage's docstring): a module may
+#: import its own layer and those below it, never one above.
+LAYERS = (
+    "errors", "fast", "files", "models", "law", "agents", "followers", "leaders", "control",
+    "sim", "config", "batch", "viz", "bridge", "mocap", "fit", "study", "cli", "__main__",
+)  # fmt: skip
+
+
+def layer_of(module: str) -> int:
+    """The rank of a module's layer (``pinfollow.law.task`` → that of ``law``)."""
+    top = module.split(".")[1]
+    assert top in LAYERS, f"{module} lies in no layer: add its folder to LAYERS"
+    return LAYERS.index(top)
 
 
 def graph() -> dict[str, set[str]]:
@@ -110,6 +113,42 @@ def test_the_package_has_no_import_cycle():
     assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
 
 
+def test_type_only_imports_count_as_edges(tmp_path):
+    code = "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from .b import B\n"
+    (tmp_path / "a.py").write_text(code)
+    assert imported("pinfollow.a", tmp_path / "a.py", {"pinfollow.b"}) == {"pinfollow.b"}
+
+
+def test_the_top_level_holds_only_the_face_and_the_layers():
+    flat = sorted(p.name for p in PACKAGE.glob("*.py"))
+    assert flat == ["__init__.py", "__main__.py", "errors.py"]
+    folders = sorted(p.name for p in PACKAGE.iterdir() if (p / "__init__.py").is_file())
+    assert set(folders) <= set(LAYERS), set(folders) - set(LAYERS)
+
+
+def upward(edges: dict[str, set[str]]) -> list[str]:
+    """The imports of ``edges`` from a lower layer up to a higher one."""
+    return sorted(f"{a} -> {b}" for a, bs in edges.items() for b in bs if layer_of(b) > layer_of(a))
+
+
+def test_imports_only_point_down_the_layers():
+    found = upward(graph())
+    assert found == [], "imports from a lower layer up to a higher one:\n" + "\n".join(found)
+
+
+def test_an_upward_import_is_found():
+    edges = {"pinfollow.law.task": {"pinfollow.sim.trajectory", "pinfollow.fast.kernels"}}
+    assert upward(edges) == ["pinfollow.law.task -> pinfollow.sim.trajectory"]
+
+
+def test_each_layer_says_what_it_may_import():
+    for folder in PACKAGE.iterdir():
+        init = folder / "__init__.py"
+        if init.is_file():
+            doc = ast.get_docstring(ast.parse(init.read_text())) or ""
+            assert "Layer:" in doc, f"{init}: its docstring does not say what the layer may import"
+
+
 def test_the_cycle_finder_finds_a_cycle():
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert find_cycle({"a": {"b"}, "b": set(), "c": {"a", "b"}}) is None
@@ -118,9 +157,9 @@ def test_the_cycle_finder_finds_a_cycle():
 @pytest.mark.parametrize(
     ("name", "allowed"),
     [
-        ("pinfollow.kernels", set()),
+        ("pinfollow.fast.kernels", set()),
         ("pinfollow.errors", set()),
-        ("pinfollow.files", {"pinfollow.errors"}),  # its failures are OutputErrors
+        ("pinfollow.files.atomic", {"pinfollow.errors"}),  # its failures are OutputErrors
     ],
 )
 def test_the_lowest_modules_import_nothing_of_the_package(name, allowed):
@@ -130,12 +169,14 @@ def test_the_lowest_modules_import_nothing_of_the_package(name, allowed):
 def test_math_modules_know_nothing_of_io_or_config():
     edges = graph()
     io = {
-        m for m in edges if m.startswith(("pinfollow.config", "pinfollow.viz", "pinfollow.sweep"))
+        m
+        for m in edges
+        if m.startswith(("pinfollow.config", "pinfollow.viz", "pinfollow.batch.sweep"))
     }
-    io |= {"pinfollow.cli", "pinfollow.experiment"}
-    for name in ("pinfollow.inverse", "pinfollow.kinematics", "pinfollow.task", "pinfollow.posture",
-                 "pinfollow.partition", "pinfollow.limits", "pinfollow.followers.base",
-                 "pinfollow.guard", "pinfollow.loop"):  # fmt: skip
+    io |= {"pinfollow.cli", "pinfollow.batch.experiment"}
+    for name in ("pinfollow.law.inverse", "pinfollow.law.kinematics", "pinfollow.law.task",
+                 "pinfollow.law.posture", "pinfollow.law.partition", "pinfollow.law.limits",
+                 "pinfollow.followers.base", "pinfollow.control.guard", "pinfollow.sim.loop"):  # fmt: skip
         reach = set()
         todo = [name]
         while todo:

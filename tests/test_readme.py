@@ -18,8 +18,8 @@ from pathlib import Path
 import pytest
 from conftest import REPO
 
-from pinfollow import bundled
 from pinfollow.cli import build_parser, main
+from pinfollow.models import bundled
 
 README = (REPO / "README.md").read_text()
 
@@ -176,7 +176,7 @@ def test_every_document_cited_is_in_the_repository():
                 continue
             assert (path.parent / target).exists(), f"{path.name}: link to {target}"
     sources = [*(REPO / "pinfollow").rglob("*.py"), *(REPO / "scripts").glob("*.py"),
-               *(REPO / "tests").glob("*.py"), *(REPO / "configs").glob("*.yaml")]  # fmt: skip
+               *(REPO / "tests").rglob("*.py"), *(REPO / "configs").glob("*.yaml")]  # fmt: skip
     for path in sources + _markdown_files():
         text = path.read_text()
         for doc in re.findall(r"docs/[\w.-]+\.md", text):
@@ -194,7 +194,12 @@ def test_the_site_has_every_page_and_the_api_reference_every_module():
     api = (REPO / "docs" / "api.md").read_text()
     documented = set(re.findall(r"^::: (pinfollow[\w.]*)$", api, flags=re.M))
     package = REPO / "pinfollow"
-    modules = {f"pinfollow.{p.stem}" for p in package.glob("*.py") if not p.stem.startswith("_")}
-    modules |= {f"pinfollow.{p.parent.name}" for p in package.glob("*/__init__.py")}
-    missing = {m for m in modules if not any(d == m or d.startswith(m + ".") for d in documented)}
-    assert missing == set(), "modules without a section in docs/api.md"
+    modules = set()
+    for path in package.rglob("*.py"):
+        parts = list(path.relative_to(REPO).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        if len(parts) > 1 and not any(p.startswith("_") for p in parts):
+            modules.add(".".join(parts))
+    assert modules - documented == set(), "modules without a section in docs/api.md"
+    assert documented - modules == set(), "sections of docs/api.md without a module"

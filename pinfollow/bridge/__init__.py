@@ -6,5 +6,9 @@ interface both transports implement), :mod:`.udp` and :mod:`.lsl` (the transport
 :mod:`.serve` (the follower side), :mod:`.device` (the simulated device and person),
 :mod:`.log` (streamed trajectory.csv, the run folder's final files), :mod:`.metrics`
 (the paper's metrics in bounded memory), :mod:`.timing` (latency histogram, rate,
-scheduler) and :mod:`.cli`. The wire format: ``docs/bridge.md``.
+scheduler). The commands are :mod:`pinfollow.cli.serve` and :mod:`pinfollow.cli.device`;
+the wire format: ``docs/bridge.md``.
+
+Layer: an application; imports :mod:`pinfollow.viz` (the live view), :mod:`pinfollow.config`
+and everything below them.
 """

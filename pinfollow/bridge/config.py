@@ -13,9 +13,9 @@ from pathlib import Path
 from typing import Any
 
 from ..config import load_config
-from ..controller import Controller
+from ..control.controller import Controller
 from ..errors import ConfigError
-from ..scenario import Scenario
+from ..sim.scenario import Scenario
 from .protocol import Layout
 
 #: Rates a session may run at [Hz].

@@ -4,7 +4,7 @@
 at tick ``k`` (``t_k = k·dt``) the config's leader (the paper's leader, a simulated
 participant, a recording) moves the leader joints from ``q_k``, the follower joints move
 at the velocity serve answered, and ``q_{k+1} = integrate(q_k, q̇_k·dt)``; the rows it
-records are the run's rows (``tests/test_bridge_device.py`` drives it with the follower
+records are the run's rows (``tests/bridge/test_bridge_units.py`` drives it with the follower
 in-process and gets :func:`~pinfollow.simulate`'s trajectory bit for bit).
 
 :class:`Device` runs the plant in real time at ``rate`` (absolute deadlines, sleep then
@@ -27,9 +27,9 @@ import pinocchio as pin
 
 from ..config import dump_config
 from ..errors import PinfollowError
-from ..loop import leader_command
-from ..scenario import Scenario
-from ..trajectory import coordinate_names
+from ..sim.loop import leader_command
+from ..sim.scenario import Scenario
+from ..sim.trajectory import coordinate_names
 from . import protocol as p
 from .config import layout_of
 from .log import TrajectoryLog, finalize_run
@@ -44,7 +44,7 @@ SEND_RING = 1 << 16
 
 
 class Plant:
-    """The simulated chain and person, one tick at a time (the loop of :mod:`pinfollow.loop`).
+    """The simulated chain and person, one tick at a time (the loop of :mod:`pinfollow.sim.loop`).
 
     Args:
         scenario: The config's scenario (its leader, model, task, schedule).

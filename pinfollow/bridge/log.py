@@ -7,7 +7,7 @@ queue to a writer thread that appends it to ``DIR/trajectory.csv.partial`` and f
 so a killed process leaves every chunk written so far. The writer holds the interpreter
 lock only to pick up a chunk (the write itself releases it), so it never keeps the loop
 waiting. :func:`finalize_run` renames the file to ``trajectory.csv`` and writes
-``metrics.json``, ``timing.json`` and ``config.yaml`` through :mod:`pinfollow.files`
+``metrics.json``, ``timing.json`` and ``config.yaml`` through :mod:`pinfollow.files.atomic`
 (each file whole or not at all); it is the one place where a run folder is completed.
 """
 
@@ -21,7 +21,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from ..files import write_json, write_text
+from ..files.atomic import write_json, write_text
 from .timing import background_thread
 
 #: Rows per chunk handed to the writer thread.

@@ -1,9 +1,9 @@
-"""The paper's metrics (:mod:`pinfollow.metrics`) over a stream of rows, in bounded memory.
+"""The paper's metrics (:mod:`pinfollow.sim.metrics`) over a stream of rows, in bounded memory.
 
 :class:`StreamMetrics` gets one trajectory row at a time and keeps only sums, the
-previous row and, for the stall detection of :mod:`pinfollow.conditioning`, the flags of
+previous row and, for the stall detection of :mod:`pinfollow.sim.conditioning`, the flags of
 the last ``stall_window`` seconds. On a run of uniform steps it gives what
-:func:`pinfollow.metrics.compute_metrics` gives on the whole trajectory (left Riemann
+:func:`pinfollow.sim.metrics.compute_metrics` gives on the whole trajectory (left Riemann
 sums over rows ``0 … K−2``, ``T = (K−1)·dt``; tested to 1e-9). Rows of a bridge log
 need not be uniform: row ``k`` is weighted by ``t_{k+1} − t_k``, or by the nominal step
 when a gap (a lost link, a new session) follows it.
@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from ..metrics import REACH_TOLERANCE
+from ..sim.metrics import REACH_TOLERANCE
 
 
 class StreamMetrics:

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..errors import PinfollowError
+from ..errors import PacketError, PinfollowError
 
 MAGIC = b"PFBR"
 #: Version of the wire format; a datagram of another version is refused.
@@ -89,18 +89,6 @@ class RejectReason(enum.IntEnum):
     RATE = 3  #: the rate is out of range
     BUSY = 4  #: another session is live
     NO_SESSION = 5  #: a measurement without a session (send HELLO first)
-
-
-class PacketError(PinfollowError):
-    """A datagram that is not a valid message.
-
-    Attributes:
-        kind: Its class, one of :data:`PACKET_FAULTS`.
-    """
-
-    def __init__(self, kind: str, message: str):
-        super().__init__(message)
-        self.kind = kind
 
 
 #: Kinds of :class:`PacketError` (the counters of serve's timing.json ``rejected``).

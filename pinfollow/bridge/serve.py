@@ -36,8 +36,8 @@ import pinocchio as pin
 
 from ..config import dump_config
 from ..errors import MeasurementError, PinfollowError
-from ..scenario import Scenario
-from ..trajectory import coordinate_names
+from ..sim.scenario import Scenario
+from ..sim.trajectory import coordinate_names
 from . import protocol as p
 from .config import Controller, check_rate, controller_of, layout_of, load_bridge_scenario
 from .defaults import DEFAULT_WATCHDOG

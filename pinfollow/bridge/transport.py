@@ -13,7 +13,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from .protocol import Message, PacketError
+from ..errors import PacketError
+from .protocol import Message
 
 #: Who sent a message: a UDP (host, port), or an LSL stream's uid.
 Peer = Any

@@ -1,4 +1,4 @@
-"""YAML configuration → a validated :class:`~pinfollow.scenario.Scenario`.
+"""YAML configuration → a validated :class:`~pinfollow.sim.scenario.Scenario`.
 
 Every problem is a :class:`~pinfollow.errors.ConfigError` that names the file, the
 dotted key and what was expected (``paper.yaml: follower.alpha: expected a positive
@@ -10,6 +10,9 @@ One module per part of a config: :mod:`.schema` (allowed keys), :mod:`.reader` (
 reads), :mod:`.yaml_io` (files and overrides), :mod:`.model`, :mod:`.problem`
 (partition, task, posture, weights), :mod:`.simulation`, :mod:`.agents` (leader and
 follower) and :mod:`.safety` (limits, guard, sensor model).
+
+Layer: imports :mod:`pinfollow.sim`, :mod:`pinfollow.control`, the agents and everything
+below them; nothing of batches, the viewer or the bridge.
 """
 
 from __future__ import annotations
@@ -20,9 +23,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from ..bundled import default_config, resolve_config
-from ..memory import memory_problem, row_floats
-from ..scenario import Scenario
+from ..models.bundled import default_config, resolve_config
+from ..sim.memory import memory_problem, row_floats
+from ..sim.scenario import Scenario
 from .agents import (
     FOLLOWER_TYPES,
     LEADER_TYPES,
@@ -70,7 +73,7 @@ __all__ = [
 ]
 
 #: The default scenario of ``pinfollow run`` without a config: the 3-D human reaching with
-#: a prosthetic elbow (a bundled config, :mod:`pinfollow.bundled`).
+#: a prosthetic elbow (a bundled config, :mod:`pinfollow.models.bundled`).
 DEFAULT_CONFIG = default_config()
 
 
@@ -84,7 +87,7 @@ def load_config(
 
     Args:
         path: The config file, or the name of a bundled config (``"paper_3link"``:
-            :func:`pinfollow.bundled.resolve_config`).
+            :func:`pinfollow.models.bundled.resolve_config`).
         overrides: Dotted-key overrides (``{"follower.alpha": 20}`` or ``["follower.alpha=20"]``).
         with_visuals: Also load the visual model (for the viewer).
 

@@ -22,14 +22,15 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from ..errors import ConfigError, PinfollowError, PinfollowWarning, suggest
+from ..agents.base import AgentContext
+from ..agents.parameters import Parameter
+from ..agents.registry import TypeRegistry, declared_parameters, is_import_path
+from ..errors import AgentTypeError, ConfigError, PinfollowError, PinfollowWarning, suggest
 from ..followers.base import Follower
 from ..followers.registry import FOLLOWERS
-from ..inverse import Damping
+from ..law.inverse import Damping
 from ..leaders.base import Leader
 from ..leaders.registry import LEADERS
-from ..parameters import AgentContext, Parameter
-from ..registry import AgentTypeError, TypeRegistry, declared_parameters, is_import_path
 from .problem import Problem, joint_weights
 from .reader import Reader, kind, located
 

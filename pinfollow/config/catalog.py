@@ -6,8 +6,14 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..bundled import DEFAULT_CONFIG_NAME, config_names, configs_dir, resolve_config, urdf_dir
 from ..errors import ConfigError, suggest
+from ..models.bundled import (
+    DEFAULT_CONFIG_NAME,
+    config_names,
+    configs_dir,
+    resolve_config,
+    urdf_dir,
+)
 from .yaml_io import read_yaml
 
 

@@ -1,4 +1,4 @@
-"""``model:`` → a :class:`~pinfollow.robot.Robot`, and configurations by joint name.
+"""``model:`` → a :class:`~pinfollow.models.robot.Robot`, and configurations by joint name.
 
 The section names a URDF (or a bundled model), its package dirs, locked joints, a
 free-flyer base, the base placement and attached devices.
@@ -11,10 +11,10 @@ from typing import Any
 
 import numpy as np
 
-from ..attach import Attachment, parse_attachments
 from ..errors import ConfigError, PinfollowError, UnknownJointError
-from ..placement import parse_placement, placement_to_dict
-from ..robot import Robot, joint_configuration, load_robot
+from ..models.attach import Attachment, parse_attachments
+from ..models.placement import parse_placement, placement_to_dict
+from ..models.robot import Robot, joint_configuration, load_robot
 from .reader import Reader, kind
 
 

@@ -15,10 +15,10 @@ from typing import Any
 import numpy as np
 
 from ..errors import PinfollowError, PinfollowWarning, UnknownJointError
-from ..partition import JointPartition, tangent_vector
-from ..posture import Posture, posture_from_names
-from ..reach import reach_bound
-from ..task import FrameTask
+from ..law.partition import JointPartition, tangent_vector
+from ..law.posture import Posture, posture_from_names
+from ..law.reach import reach_bound
+from ..law.task import FrameTask
 from .reader import Reader, kind, located
 
 #: Range of positive finite weights (outside it the weighted solve loses all precision).
@@ -239,7 +239,7 @@ def _weight_range(r: Reader, key: str, values: Mapping[str, Any]) -> None:
 
 
 def check_reach(problem: Problem, q0: np.ndarray, file: str | None) -> list[int]:
-    """Warn about each target outside the chain's reach (:mod:`pinfollow.reach`).
+    """Warn about each target outside the chain's reach (:mod:`pinfollow.law.reach`).
 
     Returns:
         The indices of those targets.

@@ -8,13 +8,13 @@ from typing import Any
 
 import numpy as np
 
-from ..controller import Controller
+from ..control.controller import Controller
+from ..control.guard import DEFAULT_MAX_FAULTS, SATURATION_STRATEGIES, Guard, GuardSettings
 from ..errors import PinfollowError
 from ..followers.base import Follower
-from ..guard import DEFAULT_MAX_FAULTS, SATURATION_STRATEGIES, Guard, GuardSettings
-from ..limits import JointLimits, joint_limits
-from ..noise import MeasurementModel
-from ..partition import JointPartition
+from ..law.limits import JointLimits, joint_limits
+from ..law.partition import JointPartition
+from ..sim.noise import MeasurementModel
 from .reader import Reader, kind
 
 #: The defaults of ``guard:`` and ``limits.saturation``: those of :class:`GuardSettings`.

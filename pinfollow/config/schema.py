@@ -11,11 +11,11 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from ..agents.parameters import SCHEMA_TYPES
+from ..agents.registry import TypeRegistry, declared_parameters, is_import_path
 from ..errors import ConfigError, suggest
 from ..followers.registry import FOLLOWER_KEYS, FOLLOWERS
 from ..leaders.registry import LEADER_KEYS, LEADERS
-from ..parameters import SCHEMA_TYPES
-from ..registry import TypeRegistry, declared_parameters, is_import_path
 
 _COMMON_TYPES = {"type": str, "weights": dict, "module_path": list}
 

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from ..inverse import DEFAULT_MAX_DAMPING, DEFAULT_SINGULAR_THRESHOLD, Damping
+from ..law.inverse import DEFAULT_MAX_DAMPING, DEFAULT_SINGULAR_THRESHOLD, Damping
 from .model import configuration
 from .reader import Reader, located
 

@@ -2,11 +2,11 @@
 
 Every batch of the fit (the identification's searches, the free-run checks, the tuning's
 simulations) is submitted to the :class:`concurrent.futures.Executor` that
-:func:`open_executor` yields, the one :func:`pinfollow.executors.make_executor` chooses
+:func:`open_executor` yields, the one :func:`pinfollow.batch.executors.make_executor` chooses
 for every command: a local process pool of ``jobs`` workers, this process for one job
 (:class:`InProcessExecutor`), or the workers of a Dask cluster. Tasks are picklable and
 return their results by value; the simulations carry the files they read
-(:class:`pinfollow.runinputs.RunConfig`) when they go to a cluster, and the searches carry
+(:class:`pinfollow.batch.runinputs.RunConfig`) when they go to a cluster, and the searches carry
 their recordings' data as arrays.
 """
 
@@ -17,7 +17,7 @@ import contextlib
 from collections.abc import Callable, Iterator
 from typing import Any
 
-from ..executors import DEFAULT_CLUSTER_TIMEOUT, InProcessExecutor, make_executor
+from ..batch.executors import DEFAULT_CLUSTER_TIMEOUT, InProcessExecutor, make_executor
 
 __all__ = ["InProcessExecutor", "open_executor"]
 

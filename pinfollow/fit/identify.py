@@ -40,10 +40,10 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from ..agents.human import Participant
 from ..errors import ConfigError, PinfollowError
-from ..human import Participant
 from ..leaders.simulated_human import SimulatedHuman
-from ..scenario import Scenario
+from ..sim.scenario import Scenario
 from .objective import negative_log_likelihood
 from .policy import PolicyData, PolicyParams, lag_of
 from .recording import Recording
@@ -232,7 +232,7 @@ def simulated_human(scenario: Scenario) -> SimulatedHuman:
 def policy_data(rec: Recording, base_dir: str) -> PolicyData:
     """Everything the prediction needs from one recording (kinematics at every row)."""
     from ..config import build_scenario
-    from ..kinematics import TaskKinematics
+    from ..law.kinematics import TaskKinematics
 
     scenario = build_scenario(rec.config, base_dir=base_dir)
     human = simulated_human(scenario)

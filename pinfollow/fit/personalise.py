@@ -20,11 +20,11 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError, PinfollowError, suggest
-from ..executors import DEFAULT_CLUSTER_TIMEOUT
-from ..runinputs import pack
-from ..sweep.execute import RunSpec
-from ..sweep.execute import warm_up as warm_up_run
+from ..batch.executors import DEFAULT_CLUSTER_TIMEOUT
+from ..batch.runinputs import pack
+from ..batch.sweep.execute import RunSpec
+from ..batch.sweep.execute import warm_up as warm_up_run
+from ..errors import ConfigError, PinfollowError, RecordingError, suggest
 from .executor import open_executor
 from .identify import (
     Base,
@@ -36,7 +36,7 @@ from .identify import (
     policy_data,
 )
 from .objective import DEFAULT_MARGIN, objective_value
-from .recording import Recording, RecordingError, read_run_folder
+from .recording import Recording, read_run_folder
 from .space import config_bounds, parse_param
 from .tasks import Simulation, simulate_run
 from .tune import Tuning, held_out_targets, tune, tuning_space
@@ -97,7 +97,7 @@ class Console:
 
     def bar(self, total: int, label: str) -> Any:
         """A progress bar of ``total`` items."""
-        from ..sweep import Progress
+        from ..batch.sweep import Progress
 
         return Progress(total, stream=self.stream, label=label) if self.stream is not None else None
 
@@ -372,7 +372,7 @@ def fit_person(
 def _metric_names(cfg: Mapping[str, Any], base_dir: str) -> dict[str, float]:
     """The metrics a run of ``cfg`` reports (from a run of two steps)."""
     from ..config import build_scenario
-    from ..loop import simulate
+    from ..sim.loop import simulate
 
     scenario = build_scenario(cfg, base_dir=base_dir)
     scenario.duration = 2 * scenario.dt
@@ -384,7 +384,7 @@ def _validate_tuning(
 ) -> None:
     """Build the tuning scenario at both ends of the bounds (bad keys fail before any run)."""
     from ..config import apply_overrides, build_scenario
-    from ..loop import simulate
+    from ..sim.loop import simulate
 
     for end in (0, 1):
         values = {p.key: (p.low, p.high)[end] for p in space.params}

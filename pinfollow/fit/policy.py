@@ -15,14 +15,14 @@ operations (the participant steps one row at a time, ~50 µs a row): the same st
    ``v = −γ (x̃ − x̃_d)`` (eq. 2);
 3. eq. 4 with the participant's W and K over the joints of its planning mode (HC: all;
    PC and its ablations: all, keeping its own rows; FE/SS: its own, with the Jacobian
-   ``J_L + J_F S`` it sees), damped as :class:`~pinfollow.inverse.WeightedInverse` is;
+   ``J_L + J_F S`` it sees), damped as :class:`~pinfollow.law.inverse.WeightedInverse` is;
 4. at the range of motion: a joint that would pass its limit is held and eq. 4 solved
    again without it (rows where this happens go through ``WeightedInverse`` itself);
 5. the speed bound (the vector scaled to ``max_speed``);
 6. the motor noise's standard deviation ``σ₀ + σ₁|q̇|``, and the bounds the command is
    finally clipped to.
 
-``tests/test_fit.py`` checks :func:`predict` against ``SimulatedHuman.command`` (noise
+``tests/fit/test_fit.py`` checks :func:`predict` against ``SimulatedHuman.command`` (noise
 off) row by row.
 """
 
@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..inverse import Damping, WeightedInverse
+from ..law.inverse import Damping, WeightedInverse
 
 LOG_2PI = float(np.log(2.0 * np.pi))
 
@@ -147,7 +147,7 @@ def intended_velocity(data: PolicyData, p: PolicyParams) -> np.ndarray:
 def solve_rows(data: PolicyData, v: np.ndarray, w: np.ndarray, gains: np.ndarray) -> np.ndarray:
     """Eq. 4, ``J# v + N q̂̇``, at every row (K × c), for positive finite weights.
 
-    Damped near singularities as :class:`~pinfollow.inverse.WeightedInverse` is.
+    Damped near singularities as :class:`~pinfollow.law.inverse.WeightedInverse` is.
 
     ``JW⁻¹Jᵀ`` and ``J q̂̇`` are linear in ``1/w`` and ``K``: products of the Jacobian
     precomputed in :class:`PolicyData` make each a single matrix-vector product.

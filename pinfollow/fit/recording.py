@@ -40,8 +40,8 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..errors import PinfollowError, suggest
-from ..experiment import CONDITIONS
+from ..batch.experiment import CONDITIONS
+from ..errors import PinfollowError, RecordingError, suggest
 
 #: Largest distance between a recorded ``x`` and the config model's forward kinematics [m].
 FK_TOLERANCE = 0.01
@@ -51,10 +51,6 @@ MIN_DURATION = 2.0
 DT_TOLERANCE = 1e-3
 #: The condition of each follower type (the experiment's names, section V).
 CONDITION_OF_FOLLOWER = {overrides["follower.type"]: name for name, overrides in CONDITIONS.items()}
-
-
-class RecordingError(PinfollowError):
-    """A recording cannot be used for the fit (the message names the file and the problem)."""
 
 
 @dataclass(frozen=True)

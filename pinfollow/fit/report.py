@@ -13,7 +13,7 @@
 * ``tradeoff.png``: hip use against time to reach of every tuning candidate, the
   non-dominated front, the default and the chosen follower.
 
-Every file goes through :mod:`pinfollow.files` (written whole or not at all).
+Every file goes through :mod:`pinfollow.files.atomic` (written whole or not at all).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from ..files import atomic_open, write_json, write_text
+from ..files.atomic import atomic_open, write_json, write_text
 from .objective import CONSTRAINED, objective_value
 from .personalise import FitResult, absolute_paths
 from .tune import SELECTION_SHARE

@@ -1,6 +1,6 @@
 """The fit's simulation task: one run of a config with overrides, its joint trajectory by value.
 
-:func:`pinfollow.sweep.run_points` returns a run's metrics only; the fit also needs the
+:func:`pinfollow.batch.sweep.run_points` returns a run's metrics only; the fit also needs the
 simulated joint trajectory (the free-run check against a recording and its plot), so it
 has this small task of its own. Like the sweep's ``RunSpec`` it carries the config
 mapping and the folder its model path resolves from, and returns everything by value.
@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ..runinputs import RunConfig, RunInputs
+from ..batch.runinputs import RunConfig, RunInputs
 
 
 @dataclass(frozen=True)
@@ -41,7 +41,7 @@ def simulate_run(run: Simulation) -> dict[str, Any]:
     import warnings
 
     from ..config import PinfollowWarning, apply_overrides, build_scenario
-    from ..loop import simulate
+    from ..sim.loop import simulate
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PinfollowWarning)

@@ -35,10 +35,10 @@ from typing import Any
 
 import numpy as np
 
+from ..agents.registry import declared_parameters
 from ..config.agents import DEFAULT_FOLLOWER
 from ..errors import ConfigError, PinfollowError
 from ..followers.registry import FOLLOWERS
-from ..registry import declared_parameters
 from .objective import feasible, mean_metrics, objective_value, std_metrics, tuning_score
 from .space import Space, make_parameter
 
@@ -273,7 +273,7 @@ def _batch(
     carry_inputs: bool = False,
 ) -> list[list[dict[str, float]]]:
     """Metrics of every candidate under every noise seed (one batch on the executor)."""
-    from ..sweep import run_points
+    from ..batch.sweep import run_points
 
     points = [{**c, "leader.participant.seed": int(s)} for c in candidates for s in seeds]
     result = run_points(

@@ -7,6 +7,9 @@ parameters (:mod:`pinfollow.followers.base` holds the contract). The paper's con
 (``v_F = 0``), FE = :class:`FixedFollower`, SS = :class:`LinearSynergyFollower`, HC =
 :class:`CentralizedFollower` (knows ``v_L``, eq. 4). :data:`FOLLOWERS` finds every type of
 this package by itself.
+
+Layer: imports :mod:`pinfollow.agents`, :mod:`pinfollow.law`, :mod:`pinfollow.fast` and
+:mod:`pinfollow.errors`.
 """
 
 from .base import CONDITIONS, Follower
@@ -15,7 +18,6 @@ from .fixed import FixedFollower
 from .intent_filter import IntentFilterFollower
 from .linear_synergy import LinearSynergyFollower
 from .nullspace_only import NullspaceOnlyFollower
-from .participant_joints import ParticipantJoints
 from .registry import FOLLOWER_KEYS, FOLLOWERS
 from .synergy_only import SynergyOnlyFollower
 
@@ -29,6 +31,5 @@ __all__ = [
     "IntentFilterFollower",
     "LinearSynergyFollower",
     "NullspaceOnlyFollower",
-    "ParticipantJoints",
     "SynergyOnlyFollower",
 ]

@@ -21,24 +21,22 @@ default that suits a follower that only overrides :meth:`Follower.step`.
 from __future__ import annotations
 
 import abc
-import inspect
 import math
 import numbers
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 import pinocchio as pin
 
+from ..agents.base import Agent
 from ..errors import MeasurementError
-from ..kinematics import TaskKinematics
-from ..parameters import AgentContext, Parameter
-from ..partition import JointPartition
-from ..posture import Posture
-from ..task import FrameTask
+from ..law.partition import JointPartition
+from ..law.posture import Posture
+from ..law.task import FrameTask
 
 if TYPE_CHECKING:
-    from .. import kernels
+    from ..fast import kernels
 
 _F64 = np.dtype(np.float64)
 
@@ -103,11 +101,13 @@ FloatTick = Callable[
 ]
 
 
-class Follower(abc.ABC):
+class Follower(Agent, abc.ABC):
     """A follower agent: holds the kinematics, the posture and the intent estimate ``v_F``.
 
     Subclasses override :meth:`step` (the only abstract method) and, where it applies,
-    the hooks below. A class that is a config type sets :attr:`type_name`.
+    the hooks below. A class that is a config type sets :attr:`~pinfollow.agents.base.Agent.type_name`;
+    its parameters, ``from_config`` and ``description`` come from the common base,
+    :class:`~pinfollow.agents.base.Agent`.
 
     Args:
         model: The Pinocchio model.
@@ -120,17 +120,11 @@ class Follower(abc.ABC):
         v_F: The follower's current estimate of the leader's intended task velocity (m,)
             [m/s]. Followers without an estimate keep it at ``v_F0`` (or report what
             they use instead: the centralized follower its ``v_L``).
-        kinematics: The follower's own view of the chain (its ``pin.Data``): task
-            position and ``J = [J_L J_F]`` at a configuration.
     """
 
-    #: The name of this class as ``follower.type`` in a config; ``None``: not a config type.
-    type_name: ClassVar[str | None] = None
     #: The paper's condition (section V) this follower is: one of :data:`CONDITIONS`, or
     #: ``None``.
     condition: ClassVar[str | None] = None
-    #: Its config parameters, besides ``type`` and ``weights`` (which every follower has).
-    parameters: ClassVar[tuple[Parameter, ...]] = ()
     #: Whether it is told the target at every tick (:meth:`set_target`): the follower of
     #: the centralized solution knows the task.
     knows_target: ClassVar[bool] = False
@@ -146,37 +140,11 @@ class Follower(abc.ABC):
         posture: Posture,
         v_F0: np.ndarray | None = None,
     ):
-        self.model = model
-        self.partition = partition
-        self.task = task
-        self.posture = posture
-        self.kinematics = TaskKinematics(model, partition, task)
+        super().__init__(model, partition, task, posture)
         m = task.dim
         self.v_F0 = np.zeros(m) if v_F0 is None else np.array(v_F0, dtype=float).reshape(m)
         self.v_F = self.v_F0.copy()
         self._nq = model.nq
-
-    # -- declared by the class -------------------------------------------------------------
-
-    @classmethod
-    def from_config(cls, ctx: AgentContext, params: Mapping[str, Any]) -> Follower:
-        """Build the follower of a config: ``cls(model, partition, task, posture, **params)``.
-
-        Override it when the constructor needs more of the config (the weights, the task
-        gain, the damping: all in ``ctx``) or when a parameter needs the model to be
-        checked (raise ``ctx.error(name, problem)``).
-
-        Args:
-            ctx: The model, the task, this follower's weights and the rest of the config.
-            params: The declared :attr:`parameters`, validated, defaults filled in.
-        """
-        return cls(ctx.model, ctx.partition, ctx.task, ctx.posture, **params)
-
-    @classmethod
-    def description(cls) -> str:
-        """One line on what the follower does: the first line of its docstring."""
-        doc = inspect.getdoc(cls) or ""
-        return doc.strip().splitlines()[0] if doc.strip() else ""
 
     # -- the real-time interface -----------------------------------------------------------
 
@@ -274,7 +242,7 @@ class Follower(abc.ABC):
     def fused_tick(self) -> kernels.TickPlan | None:
         """The compiled tick that *is* this follower's :meth:`step`, for the safety stage.
 
-        A follower whose step is exactly :func:`pinfollow.kernels.intent_filter_step` on
+        A follower whose step is exactly :func:`pinfollow.fast.kernels.intent_filter_step` on
         this plan (posture velocity computed in the kernel) returns the plan, and the
         safety stage then runs both in one compiled call; ``None`` (the default) makes the
         stage call :meth:`step`.
@@ -285,7 +253,7 @@ class Follower(abc.ABC):
         """This follower's :meth:`step` on Python floats, for the safety stage's plain tick.
 
         Without the compiled kernels the safety stage checks a tick on Python floats
-        (:mod:`pinfollow.smallmath`): it evaluates the task Jacobian ``J`` of the active
+        (:mod:`pinfollow.fast.smallmath`): it evaluates the task Jacobian ``J`` of the active
         joints, ``A = J W⁻¹ Jᵀ`` with :attr:`weights` and its smallest eigenvalue σ. A
         follower whose step needs no more than these returns a function
         ``tick(q, xdot, dt, rows, A, sigma)`` (``rows``: ``J`` as lists, ``xdot`` the

@@ -3,19 +3,22 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
-from .. import kernels
-from ..inverse import DEFAULT_DAMPING, Damping, WeightedInverse
-from ..kinematics import compiled_plan
-from ..parameters import AgentContext
-from ..partition import JointPartition
-from ..posture import Posture
-from ..task import FrameTask, task_velocity
+from ..agents.base import AgentContext
+from ..fast import kernels
+from ..law.inverse import DEFAULT_DAMPING, Damping, WeightedInverse
+from ..law.kinematics import compiled_plan
+from ..law.partition import JointPartition
+from ..law.posture import Posture
+from ..law.task import FrameTask, task_velocity
 from .base import Follower
+
+if TYPE_CHECKING:
+    from typing_extensions import Self
 
 
 class CentralizedFollower(Follower):
@@ -64,7 +67,7 @@ class CentralizedFollower(Follower):
         )  # fmt: skip
 
     @classmethod
-    def from_config(cls, ctx: AgentContext, params: Mapping[str, Any]) -> Follower:
+    def from_config(cls, ctx: AgentContext, params: Mapping[str, Any]) -> Self:
         """The follower with the config's weights, task gain γ and damping."""
         return cls(
             ctx.model, ctx.partition, ctx.task, ctx.posture, ctx.weights, ctx.gain,

@@ -3,20 +3,24 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
-from .. import kernels
+from ..agents.base import AgentContext
+from ..agents.parameters import Parameter
 from ..errors import PinfollowError
-from ..inverse import DEFAULT_DAMPING, Damping, WeightedInverse
-from ..kinematics import compiled_plan
-from ..parameters import AgentContext, Parameter
-from ..partition import JointPartition
-from ..posture import Posture
-from ..task import FrameTask
+from ..fast import kernels
+from ..law.inverse import DEFAULT_DAMPING, Damping, WeightedInverse
+from ..law.kinematics import compiled_plan
+from ..law.partition import JointPartition
+from ..law.posture import Posture
+from ..law.task import FrameTask
 from .base import FloatTick, Follower
+
+if TYPE_CHECKING:
+    from typing_extensions import Self
 
 _F64 = np.dtype(np.float64)
 # looked up once: the compiled tick is a few microseconds, each lookup tens of nanoseconds
@@ -50,7 +54,7 @@ def estimate_step(alpha: float, dt: float) -> float:
     Explicit Euler of eq. 6 line 3 is ``a = α·dt``, unstable for α·dt > 2 (a late tick, a
     coarse loop); capped at 1, ``v_F`` stays between its last value and ``ẋ``, so the
     command stays bounded for any ``dt``. The compiled tick
-    (:func:`pinfollow.kernels.intent_filter_step`) applies the same rule.
+    (:func:`pinfollow.fast.kernels.intent_filter_step`) applies the same rule.
     """
     a = dt * alpha
     return 1.0 if a > 1.0 else a
@@ -77,8 +81,8 @@ class IntentFilterFollower(Follower):
             :attr:`nullspace_term`.
         damping: Damping near singular tasks.
         v_F0: Initial estimate (m,) [m/s].
-        fast: Use the compiled kernel (:mod:`pinfollow.kernels`): ``None`` when it
-            applies and the compiled path is on (:func:`pinfollow.kernels.enabled`),
+        fast: Use the compiled kernel (:mod:`pinfollow.fast.kernels`): ``None`` when it
+            applies and the compiled path is on (:func:`pinfollow.fast.kernels.enabled`),
             ``False`` never, ``True`` whenever numba is installed, or raise.
 
     Attributes:
@@ -127,7 +131,7 @@ class IntentFilterFollower(Follower):
         self._float_ok = task.dim <= 3 and self.inverse.floats_apply
 
     @classmethod
-    def from_config(cls, ctx: AgentContext, params: Mapping[str, Any]) -> Follower:
+    def from_config(cls, ctx: AgentContext, params: Mapping[str, Any]) -> Self:
         """The follower with ``follower.alpha``, ``follower.initial_estimate`` and its weights."""
         v0 = params["initial_estimate"]
         if v0 is not None and len(v0) != ctx.task.dim:
@@ -141,7 +145,7 @@ class IntentFilterFollower(Follower):
         )  # fmt: skip
 
     def _compiled_plan(self, fast: bool | None) -> kernels.TickPlan | None:
-        """The compiled tick's arrays (:mod:`pinfollow.kernels`), or ``None`` (plain path)."""
+        """The compiled tick's arrays (:mod:`pinfollow.fast.kernels`), or ``None`` (plain path)."""
         if fast is False:
             return None
         plan = compiled_plan(
@@ -269,8 +273,8 @@ class IntentFilterFollower(Follower):
         """:meth:`step_plain` on Python floats, from the safety stage's ``J``, ``A`` and σ.
 
         Eq. 6 line 3 on floats, then eq. 6 line 2 by
-        :meth:`pinfollow.inverse.WeightedInverse.solve_floats`. Equal to :meth:`step_plain`
-        to rounding (``tests/test_guard_fast.py``); the bare step keeps NumPy, which is
+        :meth:`pinfollow.law.inverse.WeightedInverse.solve_floats`. Equal to :meth:`step_plain`
+        to rounding (``tests/control/test_guard_fast.py``); the bare step keeps NumPy, which is
         faster when it has to compute ``A`` itself. ``None``, with nothing changed, where
         the float solve does not apply (an exactly singular undamped task).
         """

@@ -3,17 +3,21 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
+from ..agents.base import AgentContext
+from ..agents.parameters import Parameter
 from ..errors import PinfollowError, suggest
-from ..parameters import AgentContext, Parameter
-from ..partition import JointPartition
-from ..posture import Posture
-from ..task import FrameTask
+from ..law.partition import JointPartition
+from ..law.posture import Posture
+from ..law.task import FrameTask
 from .base import Follower
+
+if TYPE_CHECKING:
+    from typing_extensions import Self
 
 SYNERGY = Parameter(
     "synergy",
@@ -59,7 +63,7 @@ class LinearSynergyFollower(Follower):
         self._q_prev: np.ndarray | None = None
 
     @classmethod
-    def from_config(cls, ctx: AgentContext, params: Mapping[str, Any]) -> Follower:
+    def from_config(cls, ctx: AgentContext, params: Mapping[str, Any]) -> Self:
         """The follower with ``S`` from ``follower.synergy`` (by joint name)."""
         S = synergy_matrix(ctx, params["synergy"])
         return cls(ctx.model, ctx.partition, ctx.task, ctx.posture, S)

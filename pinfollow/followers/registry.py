@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..registry import TypeRegistry, type_name
+from ..agents.registry import TypeRegistry, type_name
 from .base import CONDITIONS, Follower
 
 #: Keys every ``follower:`` section has, whatever the type.
@@ -15,7 +15,7 @@ def _order(cls: type[Follower]) -> tuple[int, str]:
     return (CONDITIONS.index(cond) if cond in CONDITIONS else len(CONDITIONS), type_name(cls))
 
 
-#: The follower types (:class:`~pinfollow.registry.TypeRegistry`): every class of a module
+#: The follower types (:class:`~pinfollow.agents.registry.TypeRegistry`): every class of a module
 #: of :mod:`pinfollow.followers` that sets its own ``type_name``.
 FOLLOWERS: TypeRegistry[Follower] = TypeRegistry(
     Follower,  # type: ignore[type-abstract]  # the abstract base is the point

@@ -3,6 +3,9 @@
 One class a file; each declares its config name and parameters
 (:mod:`pinfollow.leaders.base` holds the contract). :data:`LEADERS` finds every type of
 this package by itself.
+
+Layer: imports :mod:`pinfollow.followers` (a leader may plan with what its follower
+does), :mod:`pinfollow.agents`, :mod:`pinfollow.law` and below.
 """
 
 from .base import LEADER_ASSUMPTIONS, Leader

@@ -15,18 +15,12 @@ overrides :meth:`Leader.command`.
 from __future__ import annotations
 
 import abc
-import inspect
-from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
-import pinocchio as pin
 
-from ..kinematics import TaskKinematics
-from ..parameters import AgentContext, Parameter
-from ..partition import JointPartition
-from ..posture import Posture
-from ..task import FrameTask
+from ..agents.base import Agent
+from ..agents.parameters import Parameter
 
 if TYPE_CHECKING:
     from ..followers.base import Follower
@@ -47,58 +41,20 @@ ASSUMES = Parameter(
 )
 
 
-class Leader(abc.ABC):
+class Leader(Agent, abc.ABC):
     """A leader agent: commands the leader joints from the state and the target.
 
     Subclasses override :meth:`command` (the only abstract method). A class that is a
-    config type sets :attr:`type_name`.
-
-    Args:
-        model: The Pinocchio model.
-        partition: Leader and follower joints.
-        task: The task frame and axes.
-        posture: q̂ and K (eq. 3).
-
-    Attributes:
-        kinematics: The leader's own view of the chain (its ``pin.Data``).
+    config type sets :attr:`~pinfollow.agents.base.Agent.type_name`; the constructor
+    ``(model, partition, task, posture)``, the parameters, ``from_config`` (the configured
+    follower is ``ctx.follower``) and ``description`` come from the common base,
+    :class:`~pinfollow.agents.base.Agent`.
     """
 
-    #: The name of this class as ``leader.type`` in a config; ``None``: not a config type.
-    type_name: ClassVar[str | None] = None
-    #: Its config parameters, besides ``type`` and ``weights`` (which every leader has).
-    parameters: ClassVar[tuple[Parameter, ...]] = ()
     #: Whether the leader models a person, who cannot move a joint faster than its
     #: velocity limit: the loop then scales a command beyond the limits down, direction
     #: kept (:attr:`pinfollow.Scenario.leader_speed_limit`). A replayed recording is not.
     keeps_speed_limits: ClassVar[bool] = False
-
-    def __init__(
-        self, model: pin.Model, partition: JointPartition, task: FrameTask, posture: Posture
-    ):
-        self.model = model
-        self.partition = partition
-        self.task = task
-        self.posture = posture
-        self.kinematics = TaskKinematics(model, partition, task)
-
-    @classmethod
-    def from_config(cls, ctx: AgentContext, params: Mapping[str, Any]) -> Leader:
-        """Build the leader of a config: ``cls(model, partition, task, posture, **params)``.
-
-        Override it when the constructor needs more of the config (the weights, the task
-        gain, the configured follower: all in ``ctx``).
-
-        Args:
-            ctx: The model, the task, this leader's weights, the configured follower.
-            params: The declared :attr:`parameters`, validated, defaults filled in.
-        """
-        return cls(ctx.model, ctx.partition, ctx.task, ctx.posture, **params)
-
-    @classmethod
-    def description(cls) -> str:
-        """One line on what the leader does: the first line of its docstring."""
-        doc = inspect.getdoc(cls) or ""
-        return doc.strip().splitlines()[0] if doc.strip() else ""
 
     def reset(self) -> None:  # noqa: B027 (a hook: a leader without state keeps it)
         """Forget the state of a run (the default leader has none)."""

@@ -3,20 +3,24 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
-from .. import kernels
+from ..agents.base import AgentContext
 from ..errors import PinfollowError
-from ..inverse import DEFAULT_DAMPING, Damping, WeightedInverse
-from ..kinematics import compiled_plan
-from ..parameters import AgentContext
-from ..partition import JointPartition
-from ..posture import Posture
-from ..task import FrameTask, task_velocity
+from ..fast import kernels
+from ..followers.base import Follower
+from ..law.inverse import DEFAULT_DAMPING, Damping, WeightedInverse
+from ..law.kinematics import compiled_plan
+from ..law.partition import JointPartition
+from ..law.posture import Posture
+from ..law.task import FrameTask, task_velocity
 from .base import ASSUMES, Leader
+
+if TYPE_CHECKING:
+    from typing_extensions import Self
 
 
 class PaperLeader(Leader):
@@ -84,11 +88,11 @@ class PaperLeader(Leader):
         self._v_L = np.zeros(task.dim)
 
     @classmethod
-    def from_config(cls, ctx: AgentContext, params: Mapping[str, Any]) -> Leader:
+    def from_config(cls, ctx: AgentContext, params: Mapping[str, Any]) -> Self:
         """The leader with its weights, the task gain γ and, if ``aware``, the follower's S."""
         follower = ctx.follower
-        aware = params["assumes"] == "aware" and follower is not None
-        synergy = follower.linear_map() if aware and follower is not None else None
+        aware = params["assumes"] == "aware" and isinstance(follower, Follower)
+        synergy = follower.linear_map() if isinstance(follower, Follower) and aware else None
         return cls(
             ctx.model, ctx.partition, ctx.task, ctx.posture, ctx.weights, ctx.gain,
             synergy=synergy, damping=ctx.damping,

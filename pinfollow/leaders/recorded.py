@@ -3,18 +3,22 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
+from ..agents.base import AgentContext
+from ..agents.human import read_recording
+from ..agents.parameters import Parameter
 from ..errors import PinfollowError
-from ..human import read_recording
-from ..parameters import AgentContext, Parameter
-from ..partition import JointPartition
-from ..posture import Posture
-from ..task import FrameTask
+from ..law.partition import JointPartition
+from ..law.posture import Posture
+from ..law.task import FrameTask
 from .base import Leader
+
+if TYPE_CHECKING:
+    from typing_extensions import Self
 
 RECORDING = Parameter(
     "recording",
@@ -66,7 +70,7 @@ class RecordedLeader(Leader):
         self.times, self.angles, self.dt = times, angles, float(dt)
 
     @classmethod
-    def from_config(cls, ctx: AgentContext, params: Mapping[str, Any]) -> Leader:
+    def from_config(cls, ctx: AgentContext, params: Mapping[str, Any]) -> Self:
         """The recording of ``leader.recording`` (one-coordinate leader joints), at the loop's dt."""
         model, partition = ctx.model, ctx.partition
         for name in partition.leader_names:

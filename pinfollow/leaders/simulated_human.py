@@ -15,7 +15,7 @@ all of them (``mode="paper"``: eq. 6 line 1, it keeps its rows), or only its own
 Jacobian it sees when the follower is a known linear map ``q̇_F = S q̇_L`` (``"aware"``:
 ``J_seen = J_L + J_F S``; the paper trained participants on FE and SS), or all joints as
 its own (``"all"``: condition HC, read back by
-:class:`~pinfollow.followers.participant_joints.ParticipantJoints`).
+:class:`~pinfollow.leaders.simulated_human.ParticipantJoints`).
 """
 
 from __future__ import annotations
@@ -23,22 +23,25 @@ from __future__ import annotations
 import bisect
 import math
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
+from ..agents.base import AgentContext
+from ..agents.human import Participant, minimum_jerk
+from ..agents.parameters import Parameter
 from ..errors import PinfollowError, suggest
 from ..followers.base import Follower
-from ..followers.participant_joints import ParticipantJoints
-from ..human import Participant, minimum_jerk
-from ..inverse import DEFAULT_DAMPING, Damping, WeightedInverse
-from ..limits import redistribute
-from ..parameters import AgentContext, Parameter
-from ..partition import JointPartition, tangent_vector
-from ..posture import Posture, posture_from_names
-from ..task import FrameTask, task_velocity
+from ..law.inverse import DEFAULT_DAMPING, Damping, WeightedInverse
+from ..law.limits import redistribute
+from ..law.partition import JointPartition, tangent_vector
+from ..law.posture import Posture, posture_from_names
+from ..law.task import FrameTask, task_velocity
 from .base import ASSUMES, Leader
+
+if TYPE_CHECKING:
+    from typing_extensions import Self
 
 PLANNING_MODES = ("paper", "aware", "all")
 
@@ -165,7 +168,7 @@ class SimulatedHuman(Leader):
         self.reset()
 
     @classmethod
-    def from_config(cls, ctx: AgentContext, params: Mapping[str, Any]) -> Leader:
+    def from_config(cls, ctx: AgentContext, params: Mapping[str, Any]) -> Self:
         """The participant of ``leader.participant`` over the config's weights and posture.
 
         Its W is ``weights``, then ``leader.weights``, then the participant's own; its K is
@@ -185,9 +188,9 @@ class SimulatedHuman(Leader):
                 )
         follower = ctx.follower
         synergy = None
-        if params["assumes"] == "aware" and follower is not None:
+        if params["assumes"] == "aware" and isinstance(follower, Follower):
             synergy = follower.linear_map()
-        hc = follower is not None and type(follower).condition == "HC"
+        hc = isinstance(follower, Follower) and type(follower).condition == "HC"
         mode = "all" if hc else ("aware" if synergy is not None else "paper")
         with ctx.located("participant"):
             weights = tangent_vector(
@@ -276,7 +279,7 @@ class SimulatedHuman(Leader):
 
         As a person at the end of a joint's range moves the others: the joints it plans
         with come first in the inverse's weights, so a held joint gets an infinite weight
-        (:func:`pinfollow.limits.redistribute`, holding at zero).
+        (:func:`pinfollow.law.limits.redistribute`, holding at zero).
         """
         lo, hi = self._range_bounds(q)
         out, _ = redistribute(
@@ -329,3 +332,34 @@ def _range_of_motion(model: pin.Model, tangent: np.ndarray) -> tuple[np.ndarray,
             lower[i] = model.lowerPositionLimit[joint.idx_q]
             upper[i] = model.upperPositionLimit[joint.idx_q]
     return q_index, lower, upper
+
+
+class ParticipantJoints(Follower):
+    """The follower joints moved by the participant itself (condition HC, centralized).
+
+    Returns the follower rows of the participant's last full plan
+    (:class:`~pinfollow.leaders.SimulatedHuman` in mode ``"all"``); the loop asks the
+    leader first. Not a config type: a simulated participant puts it in place of a
+    centralized follower.
+    """
+
+    #: It carries out the participant's plan, made with the target (a device's follower
+    #: could not: :mod:`pinfollow.bridge` refuses such a follower).
+    knows_target = True
+
+    def __init__(
+        self,
+        model: pin.Model,
+        partition: JointPartition,
+        task: FrameTask,
+        posture: Posture,
+        human: SimulatedHuman,
+    ):
+        super().__init__(model, partition, task, posture)
+        if human.mode != "all":
+            raise PinfollowError("ParticipantJoints needs a participant planning all joints")
+        self.human = human
+
+    def step(self, q, xdot, dt, qdot=None):  # noqa: D102 (documented in Follower)
+        self.check_measurement(q, xdot, dt)
+        return np.array(self.human.last_plan[self.partition.follower_slice])

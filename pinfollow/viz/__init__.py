@@ -5,13 +5,16 @@ Needs the optional ``viz`` extra (``pip install "pinfollow[viz]"``, or ``pip ins
 pinfollow works without it. Importing this package does not import meshcat: the
 functions below do, and raise :class:`ViewerUnavailableError` with the install command
 when it is missing.
+
+Layer: an application; imports :mod:`pinfollow.config` and everything below it.
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from ._deps import INSTALL_HINT, ViewerError, ViewerUnavailableError, require_meshcat
+from ..errors import ViewerError, ViewerUnavailableError
+from ._deps import INSTALL_HINT, require_meshcat
 
 if TYPE_CHECKING:
     from .live import LiveViewer, live_viewer

@@ -6,7 +6,7 @@ import importlib
 from pathlib import Path
 from types import ModuleType
 
-from ..errors import PinfollowError
+from ..errors import ViewerUnavailableError
 
 
 def install_hint() -> str:
@@ -29,14 +29,6 @@ def install_hint() -> str:
 
 #: The install command of the viewer's dependencies (:func:`install_hint`).
 INSTALL_HINT = install_hint()
-
-
-class ViewerUnavailableError(PinfollowError, ImportError):
-    """The viewer's optional dependencies are not installed."""
-
-
-class ViewerError(PinfollowError, RuntimeError):
-    """The viewer server cannot be started, reached or stopped."""
 
 
 def require_meshcat() -> ModuleType:

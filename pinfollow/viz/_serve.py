@@ -27,7 +27,7 @@ import tornado.web
 import zmq
 from meshcat.servers import zmqserver
 
-from ..files import write_text
+from ..files.atomic import write_text
 
 HOST = "127.0.0.1"
 #: How often the server checks that its parent process is still alive [ms].

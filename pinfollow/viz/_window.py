@@ -8,7 +8,7 @@ import umsgpack
 import zmq
 from meshcat.visualizer import ViewerWindow
 
-from ._deps import ViewerError
+from ..errors import ViewerError
 
 
 class ServerWindow(ViewerWindow):

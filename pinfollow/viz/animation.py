@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from .scene import CURRENT_TARGET_NODE, RobotScene
+
+if TYPE_CHECKING:
+    from meshcat.animation import Animation
 
 #: Frame rate of exported animations [frames/s].
 DEFAULT_FPS = 30
@@ -45,7 +50,7 @@ def build_animation(
     rows: np.ndarray,
     targets: np.ndarray | None = None,
     fps: float = DEFAULT_FPS,
-):
+) -> Animation:
     """Keyframes of ``scene`` for the configurations ``q[rows]``.
 
     Args:

@@ -19,8 +19,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..errors import PinfollowError
-from ._deps import ViewerError
+from ..errors import PinfollowError, ViewerError
 from .playback import announce, scenario_scene, view_points, wait_until_interrupted
 from .scene import RobotScene
 from .server import ViewerServer

@@ -16,9 +16,9 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import PinfollowError
-from ..files import check_writable_file, write_text
-from ..runfolder import check_complete
-from ..trajectory import Trajectory, coordinate_names
+from ..files.atomic import check_writable_file, write_text
+from ..files.runfolder import check_complete
+from ..sim.trajectory import Trajectory, coordinate_names
 from ._deps import require_meshcat
 from .animation import DEFAULT_FPS, build_animation, frame_rows
 from .recorder import SceneRecorder
@@ -34,8 +34,8 @@ def visual_model_of(robot: Any) -> pin.GeometryModel:
     """
     if robot.visual_model is not None:
         return robot.visual_model
-    from ..meshes import mesh_roots
-    from ..robot import load_visual_model
+    from ..models.meshes import mesh_roots
+    from ..models.robot import load_visual_model
 
     roots = robot.mesh_roots or mesh_roots(robot.urdf_path, [])
     return load_visual_model(robot.model, robot.urdf_path, robot.package_dirs, roots)
@@ -77,7 +77,7 @@ def load_run(run_dir: str | os.PathLike[str]) -> tuple[Any, Trajectory]:
 
     Raises:
         IncompleteRunError: The folder holds a failed, killed or unfinished run
-            (:func:`pinfollow.runfolder.check_complete`).
+            (:func:`pinfollow.files.runfolder.check_complete`).
         PinfollowError: When the directory lacks its files or they do not match.
     """
     from ..config import load_config

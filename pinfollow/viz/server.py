@@ -30,8 +30,9 @@ from pathlib import Path
 from types import FrameType, TracebackType
 from typing import Any
 
-from ..pids import pid_alive
-from ._deps import ViewerError, require_meshcat
+from ..errors import ViewerError
+from ..files.pids import pid_alive
+from ._deps import require_meshcat
 
 #: Seconds to wait for the server to report its URLs.
 STARTUP_TIMEOUT = 30.0

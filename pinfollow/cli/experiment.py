@@ -1,0 +1,55 @@
+"""``pinfollow experiment CONFIG --out DIR``: the paper's protocol (section V) with simulated participants."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..batch.options import add_scheduler_options
+from .common import add_debug, add_jobs, add_overrides, jobs_of, parse_pairs, where
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Add ``experiment`` to the subcommands of ``pinfollow``."""
+    exp = sub.add_parser(
+        "experiment", help="the paper's protocol (fig. 5): conditions x simulated participants"
+    )
+    exp.add_argument("config", help="YAML config with leader.type: simulated-human")
+    exp.add_argument("--participants", type=int, default=10, help="participants (default 10)")
+    exp.add_argument("--seed", type=int, default=0, help="seed of the participants (default 0)")
+    add_overrides(exp)
+    add_jobs(exp)
+    add_scheduler_options(exp)
+    exp.add_argument("--out", required=True, help="output folder")
+    exp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_debug(exp)
+    exp.set_defaults(handler=cmd_experiment)
+
+
+def cmd_experiment(args: argparse.Namespace) -> int:
+    """``pinfollow experiment``: fig. 5 → metrics.csv, percent_of_hc.csv, fig5.png."""
+    from ..batch.experiment import FIG5_METRICS, run_experiment
+
+    jobs_of(args)
+    res = run_experiment(
+        args.config,
+        participants=args.participants,
+        seed=args.seed,
+        jobs=args.jobs,
+        scheduler=args.scheduler,
+        cluster_timeout=args.cluster_timeout,
+        out=args.out,
+        overrides=parse_pairs(args.overrides, "--set"),
+        progress=not args.no_progress,
+    )
+    print(
+        f"{len(res.rows)} runs ({len(res.participants)} participants, seed {args.seed}) "
+        f"in {res.seconds:.1f} s {where(args)}"
+    )
+    print("median % of HC:")
+    med = res.median_percent()
+    names = {m: m.replace("mean_abs_", "") for m in FIG5_METRICS}
+    print("  " + "condition".ljust(10) + "".join(n.rjust(16) for n in names.values()))
+    for cond, vals in med.items():
+        print("  " + cond.ljust(10) + "".join(f"{vals[m]:16.1f}" for m in FIG5_METRICS))
+    print(f"wrote {args.out}/metrics.csv, percent_of_hc.csv, fig5.png")
+    return 0

@@ -1,0 +1,8 @@
+"""The control stage: what a loop or a device drives around any follower.
+
+:mod:`.controller` is the plain stage (the follower's command passed through);
+:mod:`.guard` the safety stage (measurement checks, joint limits, conditioning records).
+
+Layer: imports the agents (:mod:`pinfollow.followers`), :mod:`pinfollow.law`,
+:mod:`pinfollow.fast` and :mod:`pinfollow.errors`; nothing of YAML, files or batches.
+"""

@@ -1,0 +1,180 @@
+"""Hostile and careless URDFs: checked before Pinocchio, meshes kept inside the model, velocity="0".
+
+The table cases are in ``tests/config/test_bad_inputs.py``; these are the facts behind them (Pinocchio
+alone crashes on a cycle), the same checks on attached devices and in the viewer's HTML
+export, the meshes that must still load, and the fallback for a zero velocity limit.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from cases import SECRET, joints, mesh_model
+from conftest import ARM_URDF, PAPER_1D, PAPER_3LINK, PRISMATIC_URDF, REPO
+
+import pinfollow as pf
+import pinfollow.models.urdf_xml as urdf_xml
+from pinfollow.cli import main
+
+# urdfdom keeps l1 -> l0 as l0's parent, and Pinocchio's tree walk never ends
+CYCLE = joints(("j0", "l2", "l0"), ("j1", "l1", "l0"), ("j2", "l0", "l2"))
+CYCLE_SAYS = "the joints 'j0' (l2 -> l0), 'j2' (l0 -> l2) form a cycle"
+
+
+def test_pinocchio_alone_crashes_on_a_cycle_and_load_robot_refuses_it(tmp_path):
+    path = tmp_path / "cycle.urdf"
+    path.write_text(CYCLE)
+    code = f"import pinocchio as pin; pin.buildModelFromUrdf({str(path)!r})"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=120)
+    assert done.returncode < 0  # killed by a signal (SIGSEGV): no message, no exception
+    with pytest.raises(pf.ModelError) as info:
+        pf.load_robot(path)
+    assert f"{path}: {CYCLE_SAYS}: joint 'j2' has as child the link 'l2'" in str(info.value)
+
+
+def test_an_attached_device_with_a_cycle_is_refused_at_model_attach(tmp_path):
+    device = tmp_path / "device.urdf"
+    device.write_text(CYCLE)
+    cfg = yaml.safe_load(PAPER_3LINK.read_text())
+    cfg["model"]["urdf"] = str(ARM_URDF)
+    cfg["model"]["attach"] = [{"urdf": str(device), "parent_frame": "hand", "prefix": "d_"}]
+    with pytest.raises(pf.ConfigError) as info:
+        pf.build_scenario(cfg, source=PAPER_3LINK)
+    assert info.value.key == "model.attach"
+    assert f"{device}: {CYCLE_SAYS}" in str(info.value)
+
+
+def test_too_many_elements_are_refused(tmp_path, monkeypatch):
+    monkeypatch.setattr(urdf_xml, "MAX_ELEMENTS", 1000)
+    path = tmp_path / "many.urdf"
+    path.write_text('<robot name="r">' + "<gazebo/>" * 2000 + "</robot>")
+    with pytest.raises(pf.ModelError, match="many.urdf: has more than 1000 elements"):
+        pf.load_robot(path)
+
+
+@pytest.mark.parametrize(
+    "filename",
+    ["package://pkg/meshes/m.obj", "../meshes/m.obj", "m.obj"],
+    ids=["package", "urdf/../meshes", "beside"],
+)
+def test_meshes_inside_the_model_load(tmp_path, filename):
+    path = mesh_model(tmp_path, filename)
+    (tmp_path / "pkg/urdf/m.obj").write_text((tmp_path / "pkg/meshes/m.obj").read_text())
+    robot = pf.load_robot(path, with_visuals=True)
+    (geom,) = robot.visual_model.geometryObjects
+    assert Path(geom.meshPath).resolve().parent in (tmp_path / "pkg/meshes", tmp_path / "pkg/urdf")
+
+
+def test_a_configured_package_dir_lets_its_meshes_in(tmp_path):
+    path = mesh_model(tmp_path, "package://outside/secret.obj")
+    with pytest.raises(pf.ModelError, match="outside the model's folders"):
+        pf.load_robot(path, with_visuals=True)
+    robot = pf.load_robot(path, with_visuals=True, package_dirs=[tmp_path])
+    assert robot.visual_model.geometryObjects[0].meshPath.endswith("outside/secret.obj")
+
+
+def test_example_robot_data_meshes_load():
+    try:
+        robot = pf.load_robot("example-robot-data:ur5", with_visuals=True)
+    except pf.ModelError as exc:
+        if "not installed" in str(exc):
+            pytest.skip(str(exc))
+        raise
+    assert len(robot.visual_model.geometryObjects) > 5
+
+
+def escaping_arm(tmp_path: Path) -> Path:
+    """The sagittal arm whose trunk shows a mesh that climbs out of the model's folder."""
+    (tmp_path / "outside").mkdir()
+    (tmp_path / "outside/secret.obj").write_text(
+        f"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n# {SECRET}\n"
+    )
+    folder = tmp_path / "model" / "urdf"
+    folder.mkdir(parents=True)
+    text = ARM_URDF.read_text().replace(
+        '<geometry><cylinder radius="0.05" length="0.6"/></geometry>',
+        '<geometry><mesh filename="package://../../outside/secret.obj"/></geometry>',
+        1,
+    )
+    (folder / "arm.urdf").write_text(text)
+    cfg = PAPER_3LINK.read_text().replace("../urdf/sagittal_arm.urdf", str(folder / "arm.urdf"))
+    config = folder / "c.yaml"
+    config.write_text(cfg)
+    return config
+
+
+def test_a_run_works_but_its_html_export_refuses_the_escaping_mesh(tmp_path, capsys):
+    pytest.importorskip("meshcat")
+    config = escaping_arm(tmp_path)
+    out, page = tmp_path / "run", tmp_path / "page.html"
+    assert (
+        main(
+            ["run", str(config), "--out", str(out), "--no-plot", "--set", "simulation.duration=0.1"]
+        )
+        == 0
+    )
+    capsys.readouterr()
+    assert main(["view", str(out), "--html", str(page)]) == 2
+    err = capsys.readouterr().err
+    assert "link 'trunk': mesh 'package://../../outside/secret.obj' leads to" in err
+    assert not page.exists() and SECRET not in err
+
+
+def zero_velocity_urdf(tmp_path: Path, source: Path, joint: str) -> Path:
+    text = source.read_text()
+    start = text.index(f'<joint name="{joint}"')
+    end = text.index("</joint>", start)
+    block = text[start:end]
+    i = block.index('velocity="')
+    j = block.index('"', i + len('velocity="'))
+    path = tmp_path / source.name
+    path.write_text(text[:start] + block[:i] + 'velocity="0' + block[j:] + text[end:])
+    return path
+
+
+def test_a_zero_velocity_limit_warns_and_takes_the_fallback(tmp_path):
+    urdf = zero_velocity_urdf(tmp_path, ARM_URDF, "elbow")
+    assert pf.load_robot(urdf).model.velocityLimit[2] == 0.0  # as Pinocchio reads it
+    with pytest.warns(
+        pf.PinfollowWarning, match=r"joint 'elbow': the URDF gives velocity=\"0\".*6.28319 rad/s"
+    ):
+        s = pf.load_config(PAPER_3LINK, {"model.urdf": str(urdf)})
+    guard = s.controller
+    assert guard.limits.velocity.tolist() == [2 * math.pi]  # the command's limit
+    # the xdot bound is on again: factor * sum |J_i| v_i with v_elbow = 2 pi
+    guard.reset()
+    guard.step(s.q0, None, s.dt)
+    with pytest.raises(pf.MeasurementError, match="xdot too fast"):
+        guard.step(s.q0, np.array([50.0, 0.0]), s.dt)
+
+
+def test_a_zero_velocity_limit_of_a_prismatic_joint_takes_one_metre_a_second(tmp_path):
+    urdf = zero_velocity_urdf(tmp_path, PRISMATIC_URDF, "q_F")
+    with pytest.warns(pf.PinfollowWarning, match=r"joint 'q_F'.*1 m/s"):
+        s = pf.load_config(PAPER_1D, {"model.urdf": str(urdf)})
+    assert s.controller.limits.velocity.tolist() == [1.0]
+
+
+def test_a_velocity_override_replaces_the_zero_without_a_warning(tmp_path):
+    urdf = zero_velocity_urdf(tmp_path, ARM_URDF, "elbow")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        s = pf.load_config(PAPER_3LINK, {"model.urdf": str(urdf), "limits.velocity.elbow": 2.5})
+    assert s.controller.limits.velocity.tolist() == [2.5]
+
+
+def test_the_cli_shows_the_zero_velocity_warning(tmp_path):
+    urdf = zero_velocity_urdf(tmp_path, ARM_URDF, "hip")
+    done = subprocess.run(
+        [sys.executable, "-m", "pinfollow", "check", str(PAPER_3LINK), "--set", f"model.urdf={urdf}"],
+        cwd=REPO, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 0
+    assert "warning: joint 'hip': the URDF gives velocity=\"0\"" in done.stderr
