@@ -49,13 +49,17 @@ class MarkerChannels:
         return samples[:, self.index] * self.scale
 
 
-def marker_channels(channels: Sequence[Mapping[str, str]], where: str) -> MarkerChannels:
+def marker_channels(
+    channels: Sequence[Mapping[str, str]], where: str, count: int | None = None
+) -> MarkerChannels:
     """Find each marker's x, y, z channels and units (module docstring).
 
     Args:
         channels: One mapping per channel of the stream: ``label``, ``marker``,
-            ``object``, ``type``, ``unit`` (each optional).
+            ``object``, ``type``, ``unit`` (each optional); empty when the stream
+            describes none.
         where: The stream, for messages.
+        count: The stream's channel count (default: ``len(channels)``).
 
     Raises:
         PinfollowError: No marker's coordinates found; a coordinate given twice; a
@@ -76,7 +80,7 @@ def marker_channels(channels: Sequence[Mapping[str, str]], where: str) -> Marker
     if not complete:
         labels = [str(ch.get("label") or "") for ch in channels]
         raise PinfollowError(
-            f"{where}: no marker positions found among its {len(channels)} channels "
+            f"{where}: no marker positions found among its {count or len(channels)} channels "
             f"({', '.join(labels[:12]) or 'no labels'}); a marker's channels are labelled "
             "NAME_X, NAME_Y, NAME_Z or carry marker and type PositionX/Y/Z metadata"
         )

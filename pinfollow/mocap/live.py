@@ -149,7 +149,7 @@ class LslMarkerSource:
             processing_flags=lsl.proc_clocksync,
         )
         full = self._inlet.info(timeout)
-        found = marker_channels(lsl_channels(full), where)
+        found = marker_channels(lsl_channels(full), where, full.channel_count())
         index = {n: i for i, n in enumerate(found.names)}
         missing = [n for n in ik.markers.names if n not in index]
         if missing:
@@ -173,7 +173,7 @@ class LslMarkerSource:
             raise PinfollowError(f"LSL stream {self.name}: the source is closed")
         try:
             sample, stamp = self._inlet.pull_sample(timeout=max(float(timeout), 0.0))
-        except self._lsl.LostError:
+        except self._lsl.util.LostError:
             raise PinfollowError(f"LSL stream {self.name} is lost (its outlet went away)") from None
         if sample is None:
             return None

@@ -173,7 +173,8 @@ def read_xdf(path: str | os.PathLike[str], *, stream: str | None = None) -> Mark
     s = mocap[0]
     name = _text(s["info"].get("name"))
     where = f"{path}: stream {name}"
-    found = marker_channels(xdf_channels(s["info"]), where)
+    count = int(_text(s["info"].get("channel_count")) or 0)
+    found = marker_channels(xdf_channels(s["info"]), where, count)
     samples = np.asarray(s["time_series"], dtype=float)
     stamps = np.asarray(s["time_stamps"], dtype=float)
     if samples.ndim != 2 or samples.shape[0] == 0:

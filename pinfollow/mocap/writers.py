@@ -22,7 +22,7 @@ from .xdf import XdfStream, write_xdf
 
 def _replace_whole(path: Path, write: object) -> None:
     """Write through ``write(tmp_path)`` to a temporary file beside ``path``, then rename."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")  # ezc3d keeps .c3d
     try:
         write(tmp)  # type: ignore[operator]
         os.replace(tmp, path)
@@ -112,6 +112,7 @@ def mocap_stream(
     """
     scale = metres_per(unit, "unit")
     values = np.asarray(trial.positions, dtype=float) / scale
+    stamps = np.asarray(trial.t, dtype=float)
     if zeros is not None:
         values = values.copy()
         values[np.asarray(zeros, dtype=bool)] = 0.0
@@ -119,10 +120,11 @@ def mocap_stream(
         name=name,
         type="Mocap",
         samples=values.reshape(len(trial), -1),
-        time_stamps=np.asarray(trial.t, dtype=float),
+        time_stamps=stamps,
         nominal_srate=trial.rate if len(trial) > 1 else 0.0,
         channels=mocap_channels(trial.labels, unit) if describe else (),
         source_id=f"{name}-synthetic",
+        clock_offsets=[(float(stamps[0]), 0.0), (float(stamps[-1]), 0.0)],  # one machine
     )
 
 
