@@ -44,13 +44,21 @@ _configured = False
 DISCOVER_EVERY = 0.1
 
 
-def _pylsl() -> Any:
-    """Import pylsl, or say how to install it."""
+def load_pylsl(what: str = "--transport lsl") -> Any:
+    """Import pylsl with liblsl configured (:data:`LSL_CONFIG`), or say how to install it.
+
+    Every LSL user of the package (the bridge, the live marker source of
+    :mod:`pinfollow.mocap.live`) imports it here, so liblsl is configured once, before
+    its first stream.
+
+    Args:
+        what: What needs it, for the message (``--transport lsl``).
+    """
     try:
         import pylsl
     except (ImportError, RuntimeError, OSError) as exc:
         raise PinfollowError(
-            f"--transport lsl needs pylsl ({exc}); install it with: pip install 'pinfollow[lsl]'"
+            f"{what} needs pylsl ({exc}); install it with: pip install 'pinfollow[lsl]'"
         ) from None
     global _configured
     if not _configured and "LSLAPICFG" not in os.environ:
@@ -111,7 +119,7 @@ class LslServe:
     """
 
     def __init__(self, name: str, layout: p.Layout):
-        lsl = _pylsl()
+        lsl = load_pylsl()
         self._lsl = lsl
         self.layout = layout
         self.name = name
@@ -283,7 +291,7 @@ class LslDevice:
     """
 
     def __init__(self, name: str, layout: p.Layout, rate_hz: float, qdot: bool):
-        lsl = _pylsl()
+        lsl = load_pylsl()
         self._lsl = lsl
         self.layout = layout
         self.name = name

@@ -9,7 +9,8 @@ the same as leaving a key out. Every key is described in ``docs/config.md``.
 One module per part of a config: :mod:`.schema` (allowed keys), :mod:`.reader` (typed
 reads), :mod:`.yaml_io` (files and overrides), :mod:`.model`, :mod:`.problem`
 (partition, task, posture, weights), :mod:`.simulation`, :mod:`.agents` (leader and
-follower) and :mod:`.safety` (limits, guard, sensor model).
+follower), :mod:`.safety` (limits, guard, sensor model) and :mod:`.markers` (the marker
+set of ``pinfollow ik``).
 
 Layer: imports :mod:`pinfollow.sim`, :mod:`pinfollow.control`, the agents and everything
 below them; nothing of batches, the viewer or the bridge.
@@ -36,6 +37,7 @@ from .agents import (
     follower_class,
     warn_conditions,
 )
+from .markers import build_markers
 from .model import build_robot
 from .problem import WEIGHT_MAX, WEIGHT_MIN, build_problem, check_reach
 from .reader import Reader
@@ -110,7 +112,7 @@ def build_scenario(
     """Build a scenario from a config mapping (the content of a YAML file).
 
     Sections are read in a fixed order (model, partition, task, posture, weights,
-    simulation, follower, leader, limits, guard, measurement), so the first error
+    simulation, follower, leader, limits, guard, measurement, markers), so the first error
     reported is always the same; ``Scenario.config`` is the resolved config in that order.
 
     Args:
@@ -163,6 +165,9 @@ def build_scenario(
     too_big = memory_problem(round(sim.duration / sim.dt) + 1, floats)
     if too_big:
         raise r.error("simulation.duration", too_big)
+    markers = build_markers(r, model)
+    if markers is not None:
+        resolved["markers"] = markers
     out_of_reach = check_reach(problem, sim.q0, file)
     speed_limit = None
     if observed is not None and lead.leader.keeps_speed_limits:

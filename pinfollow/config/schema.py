@@ -73,6 +73,8 @@ SCHEMA: dict[str, dict[str, Any] | None] = {
     },
     # read by `pinfollow fit` only (pinfollow/fit/personalise.py, space.py)
     "fit": {"bounds": dict, "objective": str, "margin": float, "held_out": int, "seed": int},
+    # read by `pinfollow ik` and the live marker source (pinfollow/mocap; config/markers.py)
+    "markers": {"set": dict, "world": dict},
 }
 
 

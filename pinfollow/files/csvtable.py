@@ -38,6 +38,7 @@ def read_numeric_csv(
     stop_column: str | None = None,
     stop_at: float = np.inf,
     check_header: Callable[[list[str]], object] | None = None,
+    blank: float | None = None,
 ) -> tuple[list[str], np.ndarray]:
     """Read a CSV file of a header and rows of numbers.
 
@@ -49,6 +50,8 @@ def read_numeric_csv(
         stop_at: See ``stop_column``.
         check_header: Called with the column names as soon as they are read (to refuse a
             file without the columns needed before reading its rows).
+        blank: The value of an empty field (a marker not seen in a motion-capture trial
+            is ``nan``); ``None``: an empty field is not a number.
 
     Returns:
         The column names (stripped) and the rows (K × columns), floats (``nan`` and
@@ -112,9 +115,16 @@ def read_numeric_csv(
                     f"not a {what} table"
                 )
             try:
-                values = [float(f) for f in fields]
+                if blank is None:
+                    values = [float(f) for f in fields]
+                else:
+                    values = [float(f) if f.strip() else blank for f in fields]
             except ValueError:
-                bad = next(i for i, f in enumerate(fields) if not _is_number(f))
+                bad = next(
+                    i
+                    for i, f in enumerate(fields)
+                    if not _is_number(f) and not (blank is not None and not f.strip())
+                )
                 raise PinfollowError(
                     f"{path}: line {line_no}, column {bad + 1}: not a number; a {what} holds "
                     "numbers below its header"

@@ -11,6 +11,9 @@ on a model, for tests and examples). The formats and the method: ``docs/mocap.md
 
 Importing this package imports NumPy and Pinocchio only; ezc3d, pyxdf, pylsl and numba
 are imported when a file, a stream or the compiled solver needs them.
+
+Layer: an application; imports :mod:`pinfollow.bridge` (its LSL settings) and everything
+below it.
 """
 
 from .calibration import StaticReport, calibrate

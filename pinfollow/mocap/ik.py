@@ -35,6 +35,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ConfigError, PinfollowError
+from ..fast import kernels
 from . import compiled
 from .kinematics import MarkerKinematics
 from .markerset import MarkerSet
@@ -239,8 +240,10 @@ class MarkerIK:
             model's neutral configuration. Clipped to the limits.
         settings: Solver settings (:class:`IKSettings`).
         fast: Take the compiled kernels (:mod:`pinfollow.mocap.compiled`): ``None``
-            (default) when numba is installed and the model's joints all have one
-            coordinate, ``False`` never, ``True`` always (raises when it cannot).
+            (default) when numba is installed, the model's joints all have one
+            coordinate and the process-wide switch
+            :func:`pinfollow.fast.kernels.use_compiled` is on (it is unless a program
+            turns it off); ``False`` never; ``True`` always (raises when it cannot).
 
     Raises:
         UnknownFrameError: A marker sits on a frame the model does not have.
@@ -277,7 +280,7 @@ class MarkerIK:
         self._R = np.asarray(markers.world.rotation).copy()
         self._p = np.asarray(markers.world.translation).copy()
         self._packed: tuple[np.ndarray, np.ndarray] | None = None
-        if fast is not False:
+        if fast is True or (fast is None and kernels.compiled_wanted()):
             can = compiled.supported(model)
             if fast and not can:
                 raise PinfollowError(

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from ..bridge import lsl as bridge_lsl
 from ..errors import PinfollowError
 from .channels import marker_channels
 from .ik import IKFlag, MarkerIK, rms_of
@@ -35,25 +36,11 @@ from .writers import mocap_channels
 
 #: The LSL content type of motion-capture streams.
 MOCAP_TYPE = "Mocap"
-#: liblsl's settings when the user gives none (``LSLAPICFG``): streams on this machine only,
-#: fatal errors logged only (as pinfollow's bridge sets them).
-LSL_CONFIG = "[log]\nlevel = -3\n[multicast]\nResolveScope = machine\nListenAddress = 127.0.0.1\n"
-_configured = False
 
 
 def load_pylsl() -> Any:
-    """Import pylsl (configured as above), or say how to install it."""
-    try:
-        import pylsl
-    except (ImportError, RuntimeError, OSError) as exc:
-        raise PinfollowError(
-            f"a live LSL source needs pylsl ({exc}); install it with: pip install 'pinfollow[lsl]'"
-        ) from None
-    global _configured
-    if not _configured and "LSLAPICFG" not in os.environ:
-        pylsl.util.set_config_content(LSL_CONFIG)
-    _configured = True
-    return pylsl
+    """Import pylsl configured as the bridge configures it, or say how to install it."""
+    return bridge_lsl.load_pylsl("a live LSL source")
 
 
 @dataclass(frozen=True)

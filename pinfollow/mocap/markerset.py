@@ -19,34 +19,21 @@ In a config (``markers:``; the file format is in ``docs/mocap.md``)::
 
 from __future__ import annotations
 
-import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
+from ..config.markers import (
+    MarkerEntry,
+    finite_triple,
+    markers_to_mapping,
+    parse_markers,
+    positive_weight,
+)
 from ..errors import ConfigError
-
-#: The keys of one marker of ``markers.set``.
-MARKER_KEYS = ("frame", "at", "weight")
-#: The keys of ``markers.world`` (a placement, as ``model.base_placement``).
-PLACEMENT_KEYS = ("xyz", "rpy")
-
-
-def _finite_triple(value: Any, key: str, unit: str) -> tuple[float, float, float]:
-    """Three finite numbers, or :class:`ConfigError` naming ``key``."""
-    if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, Iterable):
-        raise ConfigError(f"expected a list of 3 numbers {unit}, got {value!r}", key=key)
-    items = list(value)
-    ok = len(items) == 3 and all(
-        not isinstance(v, bool) and isinstance(v, (int, float, np.floating, np.integer))
-        for v in items
-    )
-    if not ok or not all(math.isfinite(float(v)) for v in items):
-        raise ConfigError(f"expected a list of 3 finite numbers {unit}, got {value!r}", key=key)
-    return (float(items[0]), float(items[1]), float(items[2]))
 
 
 @dataclass(frozen=True)
@@ -72,11 +59,8 @@ class Marker:
         if not isinstance(self.frame, str) or not self.frame:
             raise ConfigError(f"expected a frame name, got {self.frame!r}", key=f"{key}.frame")
         if self.at is not None:
-            object.__setattr__(self, "at", _finite_triple(self.at, f"{key}.at", "[m]"))
-        w = self.weight
-        if isinstance(w, bool) or not isinstance(w, (int, float)) or not (0 < w < math.inf):
-            raise ConfigError(f"expected a positive number, got {w!r}", key=f"{key}.weight")
-        object.__setattr__(self, "weight", float(w))
+            object.__setattr__(self, "at", finite_triple(self.at, f"{key}.at", "[m]"))
+        object.__setattr__(self, "weight", positive_weight(self.weight, f"{key}.weight"))
 
 
 @dataclass(frozen=True)
@@ -154,96 +138,49 @@ class MarkerSet:
 
     def to_mapping(self) -> dict[str, Any]:
         """The set as the ``markers:`` section of a config (``markers.yaml``)."""
-        out: dict[str, Any] = {}
-        for m in self.markers:
-            entry: dict[str, Any] = {"frame": m.frame}
-            if m.at is not None:
-                entry["at"] = [float(v) for v in m.at]
-            if m.weight != 1.0:
-                entry["weight"] = m.weight
-            out[m.name] = entry
-        world = {
-            "xyz": [float(v) for v in self.world.translation],
-            "rpy": [float(v) for v in pin.rpy.matrixToRpy(self.world.rotation)],
-        }
-        return {"set": out, "world": world}
+        entries = [MarkerEntry(m.name, m.frame, m.at, m.weight) for m in self.markers]
+        return markers_to_mapping(entries, self.world)
 
     @classmethod
     def from_mapping(
-        cls, value: Any, *, key: str = "markers", file: str | None = None
+        cls,
+        value: Any,
+        *,
+        model: pin.Model | None = None,
+        key: str = "markers",
+        file: str | None = None,
     ) -> MarkerSet:
-        """Read the ``markers:`` section of a config: ``{set: {NAME: {frame, at, weight}}, world}``.
+        """Read a ``markers:`` section: ``{set: {NAME: {frame, at, weight}}, world}``.
+
+        Checked as a config's section is (:func:`pinfollow.config.markers.parse_markers`).
 
         Args:
             value: The section.
-            key: Its dotted key, for messages.
+            model: When given, every marker's frame must be one of its frames.
+            key: The section's dotted key, for messages.
             file: The file it came from, for messages.
 
         Raises:
             ConfigError: Naming the file and the key of what is wrong.
         """
+        frames = None if model is None else [str(f.name) for f in model.frames]
         try:
-            return cls._parse(value, key)
+            entries, world = parse_markers(value, frames=frames, key=key)
         except ConfigError as exc:
             raise exc.located(file=file) from None
+        return cls(tuple(Marker(e.name, e.frame, e.at, e.weight) for e in entries), world)
 
     @classmethod
-    def _parse(cls, value: Any, key: str) -> MarkerSet:
-        if not isinstance(value, Mapping):
-            raise ConfigError(f"expected a mapping with keys set and world, got {value!r}", key=key)
-        unknown = [str(k) for k in value if k not in ("set", "world")]
-        if unknown:
+    def from_config(cls, config: Mapping[str, Any], *, file: str | None = None) -> MarkerSet:
+        """The marker set of a resolved config (``Scenario.config``), already checked.
+
+        Raises:
+            ConfigError: The config has no ``markers`` section.
+        """
+        if not config.get("markers"):
             raise ConfigError(
-                f"unknown key(s) {', '.join(unknown)}; the section has set and world", key=key
+                "missing section: the marker set (markers.set: marker → frame, at; docs/mocap.md)",
+                key="markers",
+                file=file,
             )
-        entries = value.get("set")
-        if not isinstance(entries, Mapping) or not entries:
-            raise ConfigError(
-                f"expected a mapping of marker names to {{frame, at, weight}}, got {entries!r}",
-                key=f"{key}.set",
-            )
-        markers = []
-        for name, entry in entries.items():
-            mkey = f"{key}.set.{name}"
-            if not isinstance(name, str):
-                raise ConfigError(f"a marker name must be a string, got {name!r}", key=f"{key}.set")
-            if not isinstance(entry, Mapping):
-                raise ConfigError(
-                    f"expected a mapping with frame, at, weight; got {entry!r}", key=mkey
-                )
-            bad = [str(k) for k in entry if k not in MARKER_KEYS]
-            if bad:
-                raise ConfigError(
-                    f"unknown key(s) {', '.join(bad)}; a marker has frame, at and weight", key=mkey
-                )
-            if "frame" not in entry:
-                raise ConfigError("missing: the frame the marker is fixed on", key=f"{mkey}.frame")
-            try:
-                markers.append(
-                    Marker(name, entry["frame"], entry.get("at"), entry.get("weight", 1.0))
-                )
-            except ConfigError as exc:
-                where = (exc.key or mkey).replace("markers.", f"{key}.", 1)
-                raise ConfigError(exc.problem, key=where) from None
-        return cls(tuple(markers), parse_world(value.get("world"), f"{key}.world"))
-
-
-def parse_world(value: Any, key: str = "markers.world") -> pin.SE3:
-    """``{xyz: [3 numbers] [m], rpy: [3 numbers] [rad]}`` (both optional) as a placement.
-
-    ``rpy`` is the URDF convention, ``R = Rz(yaw) Ry(pitch) Rx(roll)``.
-    """
-    if value is None:
-        return pin.SE3.Identity()
-    if not isinstance(value, Mapping):
-        raise ConfigError(
-            f"expected a mapping with keys xyz [m] and rpy [rad], got {value!r}", key=key
-        )
-    unknown = [str(k) for k in value if k not in PLACEMENT_KEYS]
-    if unknown:
-        raise ConfigError(
-            f"unknown key(s) {', '.join(unknown)}; a placement has xyz and rpy", key=key
-        )
-    xyz = _finite_triple(value.get("xyz", (0, 0, 0)), f"{key}.xyz", "[m]")
-    rpy = _finite_triple(value.get("rpy", (0, 0, 0)), f"{key}.rpy", "[rad]")
-    return pin.SE3(pin.rpy.rpyToMatrix(np.array(rpy)), np.array(xyz))
+        return cls.from_mapping(config["markers"], file=file)

@@ -15,7 +15,6 @@ Errors are :class:`~pinfollow.errors.PinfollowError` naming the file and what is
 
 from __future__ import annotations
 
-import csv
 import math
 import os
 from pathlib import Path
@@ -24,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import PinfollowError
+from ..files.csvtable import read_numeric_csv
 from .channels import marker_channels
 from .trial import MarkerTrial, metres_per
 
@@ -185,54 +185,36 @@ def read_xdf(path: str | os.PathLike[str], *, stream: str | None = None) -> Mark
 # -- CSV --------------------------------------------------------------------------------------
 
 
-def read_csv(path: str | os.PathLike[str]) -> MarkerTrial:
-    """Read a CSV trial: ``t, NAME.x, NAME.y, NAME.z, ...`` [s, m] (module docstring)."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise PinfollowError(f"{path}: not a CSV text file (it is not UTF-8 text)") from None
-    if "\x00" in text:
-        raise PinfollowError(f"{path}: not a CSV text file (it holds binary data)")
-    rows = list(csv.reader(text.splitlines()))
-    if not rows:
-        raise PinfollowError(
-            f"{path}: empty; a trial CSV has a header t, NAME.x, NAME.y, NAME.z, ..."
-        )
-    header = [h.strip() for h in rows[0]]
-    if "t" not in header:
-        raise PinfollowError(
-            f"{path}: no column t; a trial CSV has a header t, NAME.x, NAME.y, NAME.z, ... "
-            f"(got {', '.join(header[:8])})"
-        )
+def csv_columns(header: list[str]) -> dict[str, dict[int, int]]:
+    """Marker → {axis: column} of the ``NAME.x``, ``NAME.y``, ``NAME.z`` columns of a header."""
     columns: dict[str, dict[int, int]] = {}
     for c, h in enumerate(header):
         name, dot, axis = h.rpartition(".")
         if dot and name and axis.lower() in ("x", "y", "z"):
             columns.setdefault(name, {})["xyz".index(axis.lower())] = c
-    labels = [n for n, axes in columns.items() if len(axes) == 3]
-    if not labels:
-        raise PinfollowError(f"{path}: no marker columns NAME.x, NAME.y, NAME.z in its header")
-    tcol = header.index("t")
-    wanted = [tcol] + [columns[n][a] for n in labels for a in range(3)]
-    data = np.empty((len(rows) - 1, len(wanted)))
-    for r, row in enumerate(rows[1:]):
-        if len(row) != len(header):
-            raise PinfollowError(
-                f"{path}: line {r + 2} has {len(row)} cells for {len(header)} columns"
-            )
-        for i, c in enumerate(wanted):
-            cell = row[c].strip()
-            if not cell and c != tcol:
-                data[r, i] = math.nan
-                continue
-            try:
-                data[r, i] = float(cell)
-            except ValueError:
-                raise PinfollowError(
-                    f"{path}: line {r + 2}, column {header[c]}: not a number"
-                ) from None
+    return columns
+
+
+def read_csv(path: str | os.PathLike[str]) -> MarkerTrial:
+    """Read a CSV trial: ``t, NAME.x, NAME.y, NAME.z, ...`` [s, m] (module docstring).
+
+    Read with :func:`pinfollow.files.csvtable.read_numeric_csv`: errors say the line and
+    column, never the file's content.
+    """
+    path = Path(path)
+    layout = "a trial CSV has a header t, NAME.x, NAME.y, NAME.z, ..."
+
+    def check(header: list[str]) -> None:
+        if "t" not in header:
+            raise PinfollowError(f"{path}: no column t; {layout}")
+        if not any(len(axes) == 3 for axes in csv_columns(header).values()):
+            raise PinfollowError(f"{path}: no marker columns NAME.x, NAME.y, NAME.z; {layout}")
+
+    header, data = read_numeric_csv(path, what="trial", check_header=check, blank=math.nan)
     if data.shape[0] == 0:
         raise PinfollowError(f"{path}: a header and no frame")
-    positions = data[:, 1:].reshape(data.shape[0], len(labels), 3)
-    return MarkerTrial(data[:, 0], tuple(labels), positions, source=str(path))
+    columns = csv_columns(header)
+    labels = [n for n, axes in columns.items() if len(axes) == 3]
+    picked = [columns[n][a] for n in labels for a in range(3)]
+    positions = data[:, picked].reshape(data.shape[0], len(labels), 3)
+    return MarkerTrial(data[:, header.index("t")], tuple(labels), positions, source=str(path))

@@ -9,26 +9,17 @@ from __future__ import annotations
 import csv
 import io
 import os
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import PinfollowError
+from ..files.atomic import write_bytes, write_text
 from .readers import optional
 from .trial import MarkerTrial, metres_per
 from .xdf import XdfStream, write_xdf
-
-
-def _replace_whole(path: Path, write: object) -> None:
-    """Write through ``write(tmp_path)`` to a temporary file beside ``path``, then rename."""
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")  # ezc3d keeps .c3d
-    try:
-        write(tmp)  # type: ignore[operator]
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 def write_c3d(
@@ -77,7 +68,10 @@ def write_c3d(
     first = int(round(trial.t[0] * rate))
     if first:
         c3d["header"]["points"]["first_frame"] = first
-    _replace_whole(Path(path), lambda tmp: c3d.write(str(tmp)))
+    with tempfile.TemporaryDirectory() as folder:  # ezc3d writes a path; the file goes whole
+        tmp = Path(folder) / "trial.c3d"
+        c3d.write(str(tmp))
+        write_bytes(path, tmp.read_bytes())
 
 
 def mocap_channels(labels: Sequence[str], unit: str = "meters") -> list[dict[str, str]]:
@@ -149,5 +143,4 @@ def write_csv(path: str | os.PathLike[str], trial: MarkerTrial) -> None:
     flat = np.asarray(trial.positions).reshape(len(trial), -1)
     for t, row in zip(trial.t, flat, strict=True):
         w.writerow([repr(float(t))] + ["" if np.isnan(v) else repr(float(v)) for v in row])
-    text = buf.getvalue()
-    _replace_whole(Path(path), lambda tmp: Path(tmp).write_text(text))
+    write_text(path, buf.getvalue())

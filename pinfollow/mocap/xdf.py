@@ -21,11 +21,12 @@ import os
 import struct
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import BinaryIO
+from typing import IO, Any
 from xml.sax.saxutils import escape
 
 import numpy as np
+
+from ..files.atomic import atomic_open
 
 FILE_HEADER, STREAM_HEADER, SAMPLES, CLOCK_OFFSET, BOUNDARY, STREAM_FOOTER = 1, 2, 3, 4, 5, 6
 #: The UUID of a Boundary chunk (fixed by the specification).
@@ -85,7 +86,7 @@ def _varlen(n: int) -> bytes:
     return struct.pack("<BQ", 8, n)
 
 
-def _chunk(f: BinaryIO, tag: int, content: bytes) -> None:
+def _chunk(f: IO[Any], tag: int, content: bytes) -> None:
     f.write(_varlen(len(content) + 2))
     f.write(struct.pack("<H", tag))
     f.write(content)
@@ -155,30 +156,23 @@ def _samples(stream_id: int, stamps: np.ndarray, values: np.ndarray, fmt: str) -
 def write_xdf(path: str | os.PathLike[str], streams: Sequence[XdfStream]) -> None:
     """Write ``streams`` to an XDF file: header chunks, interleaved samples, offsets, footers.
 
-    The file is written whole (to a temporary file beside it, then renamed).
+    The file is written whole or not at all (:func:`pinfollow.files.atomic.atomic_open`).
     """
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as f:
-            f.write(b"XDF:")
-            _chunk(f, FILE_HEADER, b'<?xml version="1.0"?><info><version>1.0</version></info>')
+    with atomic_open(path, "wb") as f:
+        f.write(b"XDF:")
+        _chunk(f, FILE_HEADER, b'<?xml version="1.0"?><info><version>1.0</version></info>')
+        for sid, s in enumerate(streams, start=1):
+            _chunk(f, STREAM_HEADER, struct.pack("<I", sid) + header_xml(s).encode("utf-8"))
+        longest = max((len(s.time_stamps) for s in streams), default=0)
+        for start in range(0, longest, CHUNK_SAMPLES):
             for sid, s in enumerate(streams, start=1):
-                _chunk(f, STREAM_HEADER, struct.pack("<I", sid) + header_xml(s).encode("utf-8"))
-            longest = max((len(s.time_stamps) for s in streams), default=0)
-            for start in range(0, longest, CHUNK_SAMPLES):
-                for sid, s in enumerate(streams, start=1):
-                    stamps = np.asarray(s.time_stamps, dtype=float)[start : start + CHUNK_SAMPLES]
-                    if stamps.size:
-                        values = np.asarray(s.samples)[start : start + CHUNK_SAMPLES]
-                        _chunk(f, SAMPLES, _samples(sid, stamps, values, s.channel_format))
-                _chunk(f, BOUNDARY, BOUNDARY_UUID)
-            for sid, s in enumerate(streams, start=1):
-                for t, v in s.clock_offsets:
-                    _chunk(f, CLOCK_OFFSET, struct.pack("<Idd", sid, float(t), float(v)))
-            for sid, s in enumerate(streams, start=1):
-                _chunk(f, STREAM_FOOTER, struct.pack("<I", sid) + footer_xml(s).encode("utf-8"))
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+                stamps = np.asarray(s.time_stamps, dtype=float)[start : start + CHUNK_SAMPLES]
+                if stamps.size:
+                    values = np.asarray(s.samples)[start : start + CHUNK_SAMPLES]
+                    _chunk(f, SAMPLES, _samples(sid, stamps, values, s.channel_format))
+            _chunk(f, BOUNDARY, BOUNDARY_UUID)
+        for sid, s in enumerate(streams, start=1):
+            for t, v in s.clock_offsets:
+                _chunk(f, CLOCK_OFFSET, struct.pack("<Idd", sid, float(t), float(v)))
+        for sid, s in enumerate(streams, start=1):
+            _chunk(f, STREAM_FOOTER, struct.pack("<I", sid) + footer_xml(s).encode("utf-8"))

@@ -33,9 +33,9 @@ RATE = "100"
 
 def _lsl_loads() -> str | None:
     try:
-        from pinfollow.bridge.lsl import _pylsl
+        from pinfollow.bridge.lsl import load_pylsl
 
-        _pylsl().local_clock()  # liblsl configured as serve and device configure it
+        load_pylsl().local_clock()  # liblsl configured as serve and device configure it
     except Exception as exc:  # noqa: BLE001 (any failure to load liblsl)
         return f"pylsl cannot load liblsl: {exc}"
     return None
@@ -480,7 +480,7 @@ def test_serve_observes_differenced_positions_or_the_sent_velocities(tmp_path):
 def test_hostile_lsl_streams_are_counted_and_harmless(tmp_path):
     from pinfollow.bridge import lsl as bl
 
-    lsl = bl._pylsl()
+    lsl = bl.load_pylsl()
     link = Link("lsl")
     serve = start_serve(link, tmp_path / "serve", "--watchdog", "60")
     lay = layout_of(load_bridge_scenario(EXPERIMENT, SHORT[1::2]))

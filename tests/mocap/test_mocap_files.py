@@ -213,7 +213,7 @@ def test_csv_errors(tmp_path):
     with pytest.raises(PinfollowError, match="no column t"):
         read_trial(p)
     p.write_text("t,HIP.x,HIP.y,HIP.z\n0,1,2,3\n0.01,1,two,3\n")
-    with pytest.raises(PinfollowError, match=r"line 3, column HIP\.y: not a number"):
+    with pytest.raises(PinfollowError, match=r"line 3, column 3: not a number"):
         read_trial(p)
     p.write_text("t,HIP.x,HIP.y,HIP.z\n0,1,2,3\n0.01,1,inf,3\n")
     with pytest.raises(PinfollowError, match=r"marker HIP is infinite in frame 1 \(t = 0\.01 s\)"):
@@ -222,10 +222,10 @@ def test_csv_errors(tmp_path):
     with pytest.raises(PinfollowError, match="times must increase; frame 1"):
         read_trial(p)
     p.write_text("t,HIP.x,HIP.y,HIP.z\n,1,2,3\n")
-    with pytest.raises(PinfollowError, match="line 2, column t: not a number"):
+    with pytest.raises(PinfollowError, match="the time of frame 0 is nan"):
         read_trial(p)
     p.write_bytes(b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR")
-    with pytest.raises(PinfollowError, match=r"t\.csv: not a CSV text file"):
+    with pytest.raises(PinfollowError, match=r"t\.csv: (a binary file|not a text file)"):
         read_trial(p)
     with pytest.raises(PinfollowError, match=r"a trial is a \.c3d, \.xdf, \.csv file"):
         read_trial(tmp_path / "t.trc")
