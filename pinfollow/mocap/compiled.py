@@ -373,9 +373,9 @@ def cost_of(P, X, seen, weights):  # noqa: D103
 
 
 @_kernel
-def solve_frame(fbuf, ibuf, lab, q, errors, max_iterations):  # noqa: D103
+def solve_frame(fbuf, ibuf, lab, q, errors, held, max_iterations):  # noqa: D103
     # One frame: lab (M × 3) lab positions; q (nq) warm start, overwritten by the solution;
-    # errors (M) written; returns flags * 2**16 + iterations.
+    # errors (M) and held (nv: 1 = coordinate held) written; returns flags * 2**16 + iterations.
     (
         parents, kinds, index, rotations, translations, axes, marker_joint, offsets, weights,
         support, lower, upper, world, settings, joint_of,
@@ -415,7 +415,9 @@ def solve_frame(fbuf, ibuf, lab, q, errors, max_iterations):  # noqa: D103
     for m in range(M):
         errors[m] = math.nan
     if n_seen == 0:
-        return (flags | NO_MARKERS) * 65536
+        for k in range(nv):
+            held[k] = 1
+        return (flags | NO_MARKERS | HELD) * 65536
     oR = np.empty((nj, 3, 3))
     op = np.empty((nj, 3))
     oa = np.empty((nj, 3))
@@ -427,7 +429,9 @@ def solve_frame(fbuf, ibuf, lab, q, errors, max_iterations):  # noqa: D103
     L = np.empty((nv, nv))
     x = np.empty(nv)
     b = np.empty(nv)
-    # rank test: A0 − s² I positive definite, A0 = Σ_seen J_mᵀ J_m (unweighted)
+    # the rank test on A0 = Σ_seen J_mᵀ J_m (unweighted): a coordinate that moves no seen
+    # marker by min_sensitivity per unit is held; the others must pass A0_ff − s² I ≻ 0
+    # (Cholesky), else the whole frame is held
     for a in range(nv):
         for c in range(a + 1):
             acc = 0.0
@@ -437,23 +441,41 @@ def solve_frame(fbuf, ibuf, lab, q, errors, max_iterations):  # noqa: D103
                     acc += J[r, a] * J[r, c] + J[r + 1, a] * J[r + 1, c] + J[r + 2, a] * J[r + 2, c]
             A[a, c] = acc
             A[c, a] = acc
-        A[a, a] -= min_s2
-        b[a] = 0.0
-    if not cholesky_solve(A, b, nv, L, x):
+    free = np.empty(nv, dtype=np.int64)
+    Hf = np.empty((nv, nv))
+    n_free = 0
+    for k in range(nv):
+        if A[k, k] < min_s2:
+            held[k] = 1
+        else:
+            held[k] = 0
+            free[n_free] = k
+            n_free += 1
+    whole = n_free == 0
+    if not whole:
+        for a in range(n_free):
+            for c in range(n_free):
+                Hf[a, c] = A[free[a], free[c]]
+            Hf[a, a] -= min_s2
+            b[a] = 0.0
+        whole = not cholesky_solve(Hf, b, n_free, L, x)
+    if whole:
+        for k in range(nv):
+            held[k] = 1
         for m in range(M):
             if seen[m]:
                 errors[m] = math.sqrt(
                     (P[m, 0] - X[m, 0]) ** 2 + (P[m, 1] - X[m, 1]) ** 2 + (P[m, 2] - X[m, 2]) ** 2
                 )
         return (flags | HELD) * 65536
+    if n_free < nv:
+        flags |= HELD
     cost = cost_of(P, X, seen, weights)
     lam = damping
     g = np.empty(nv)
     q_new = np.empty(nv)
     P_new = np.empty((M, 3))
     J_new = np.empty((3 * M, nv))
-    free = np.empty(nv, dtype=np.int64)
-    Hf = np.empty((nv, nv))
     iterations = 0
     converged = False
     while iterations < max_iterations:
@@ -484,7 +506,11 @@ def solve_frame(fbuf, ibuf, lab, q, errors, max_iterations):  # noqa: D103
                 A[c, a] = acc
         nf = 0
         for k in range(nv):
-            blocked = (q[k] <= lower[k] and g[k] > 0.0) or (q[k] >= upper[k] and g[k] < 0.0)
+            blocked = (
+                held[k] == 1
+                or (q[k] <= lower[k] and g[k] > 0.0)
+                or (q[k] >= upper[k] and g[k] < 0.0)
+            )
             if not blocked:
                 free[nf] = k
                 nf += 1
@@ -551,19 +577,20 @@ def solve_frame(fbuf, ibuf, lab, q, errors, max_iterations):  # noqa: D103
 
 
 @_kernel
-def solve_trial(fbuf, ibuf, lab, q0, Q, E, codes, first, max_iterations):  # noqa: D103
-    # every frame of lab (N × M × 3), warm-started; Q (N × nq), E (N × M), codes (N) written.
-    # The first frame (and a frame after held ones, until one is solved) gets `first` steps.
+def solve_trial(fbuf, ibuf, lab, q0, Q, E, H, codes, limit0, max_iterations, first):  # noqa: D103
+    # every frame of lab (N × M × 3), each warm-started from the last; Q (N × nq), E (N × M),
+    # H (N × nv) and codes (N) written. The first frame gets limit0 steps at most, a frame
+    # after one with held coordinates `first` (its start may be far from the markers).
     q = q0.copy()
-    limit = first
+    limit = limit0
     for n in range(lab.shape[0]):
-        trial = q.copy()
-        code = solve_frame(fbuf, ibuf, lab[n], trial, E[n], limit)
-        if ((code // 65536) & (HELD | NO_MARKERS)) == 0:  # solved (not HELD, not NO_MARKERS)
-            q[:] = trial
-            limit = max_iterations
+        codes[n] = solve_frame(fbuf, ibuf, lab[n], q, E[n], H[n], limit)
         Q[n] = q
-        codes[n] = code
+        limit = max_iterations
+        for k in range(q.size):
+            if H[n, k]:
+                limit = first
+                break
     return 0
 
 

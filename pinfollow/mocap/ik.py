@@ -13,10 +13,13 @@ starting from the previous frame's solution:
   frame takes two or three steps.
 * **Occlusion**: a marker whose position is not finite, or exactly ``(0, 0, 0)`` (what
   some exporters write for a missing marker), is left out of the frame.
-* **Rank test**: before solving, the smallest singular value of the seen markers'
-  Jacobian (unweighted, at the starting posture) must reach ``min_sensitivity`` [m/rad]:
-  the seen markers must move when any combination of joints moves. Else the frame is
-  *held* at the starting posture and flagged :attr:`IKFlag.HELD`, never invented.
+* **Rank test**: before solving, on the seen markers' Jacobian ``J`` (unweighted, at the
+  starting posture). A coordinate whose column moves the seen markers by less than
+  ``min_sensitivity`` [m/rad] (``‖J_k‖``: no seen marker sits on what it moves, e.g. the
+  elbow when no forearm marker is seen) is *held* at its previous value; the others must
+  pass the test together, the smallest singular value of their columns reaching
+  ``min_sensitivity``, or the whole frame is held. A held coordinate is never invented:
+  the frame is flagged :attr:`IKFlag.HELD` and :attr:`IKFrame.held` says which.
 
 Angles have the model's zero and sign (``docs/mocap.md`` maps them to ISB angles).
 Two implementations compute the same steps: the plain one on Pinocchio
@@ -46,9 +49,10 @@ class IKFlag(enum.IntFlag):
 
     Attributes:
         OCCLUDED: Some markers of the set were not seen (left out of the frame).
-        HELD: The seen markers do not determine the joints (rank test): the previous
-            frame's angles are held.
-        NO_MARKERS: No marker was seen: the previous frame's angles are held.
+        HELD: The seen markers do not determine some joints (rank test): those keep the
+            previous frame's values (all of them when the rest fails the test too).
+        NO_MARKERS: No marker was seen: every joint keeps its previous value (with
+            ``HELD``).
         AT_LIMIT: A joint ended at one of its limits.
         NOT_CONVERGED: The solver stopped after ``max_iterations`` steps.
     """
@@ -58,10 +62,6 @@ class IKFlag(enum.IntFlag):
     NO_MARKERS = 4
     AT_LIMIT = 8
     NOT_CONVERGED = 16
-
-
-#: The flags of a frame whose angles were held, not solved.
-HELD_FLAGS = IKFlag.HELD | IKFlag.NO_MARKERS
 
 
 @dataclass(frozen=True)
@@ -74,10 +74,10 @@ class IKSettings:
             which starts from a posture that may be far from the markers [1].
         tolerance: A frame is solved when a step moves no coordinate by more than this
             [rad or m].
-        min_sensitivity: The rank test's threshold: the smallest singular value of the
-            seen markers' Jacobian [m/rad]; below it the frame is held. 0.01 m/rad: a
-            0.5 mm marker error then moves the least determined combination of joints by
-            at most 0.05 rad.
+        min_sensitivity: The rank test's threshold [m/rad]: a coordinate whose Jacobian
+            column is shorter is held, and the smallest singular value of the others'
+            columns must reach it. 0.01 m/rad: a 0.5 mm marker error then moves the least
+            determined combination of joints by at most 0.05 rad.
         damping: λ of the first step [1] (relative to ``diag A``).
     """
 
@@ -110,8 +110,7 @@ class IKSettings:
 #: no step lowers the cost any more (the frame is at a minimum to rounding).
 LAMBDA_MIN = 1e-12
 LAMBDA_MAX = 1e8
-#: Added to ``diag A`` in the damping term, so a coordinate no seen marker moves still
-#: gets a finite step (the rank test holds such frames anyway) [m²/rad²].
+#: Added to ``diag A`` in the damping term, so the step stays finite whatever ``A`` [m²/rad²].
 DAMPING_FLOOR = 1e-12
 
 
@@ -124,12 +123,15 @@ class IKFrame:
         errors: ``‖x_m(q) − x̂_m‖`` of each marker (M,) [m]; NaN for markers not seen.
         flags: What happened (:class:`IKFlag`).
         iterations: Steps taken [1].
+        held: Which tangent coordinates kept their previous value (nv,), the rank test's
+            verdict; all of them in a frame held whole.
     """
 
     q: np.ndarray
     errors: np.ndarray
     flags: IKFlag
     iterations: int
+    held: np.ndarray
 
     @property
     def seen(self) -> np.ndarray:
@@ -138,8 +140,8 @@ class IKFrame:
 
     @property
     def used(self) -> np.ndarray:
-        """Which markers the solution used (M,): those seen, none in a held frame."""
-        return self.seen & (not self.flags & HELD_FLAGS)
+        """Which markers the solution used (M,): those seen, none in a frame held whole."""
+        return self.seen & (not self.held.all())
 
     @property
     def rms(self) -> float:
@@ -163,6 +165,7 @@ class IKResult:
         errors: Marker errors (N × M) [m], NaN for markers not seen.
         flags: :class:`IKFlag` bits per frame (N,).
         iterations: Steps per frame (N,).
+        held: Tangent coordinates held per frame (N × nv).
         markers: The marker names (M).
     """
 
@@ -171,6 +174,7 @@ class IKResult:
     errors: np.ndarray
     flags: np.ndarray
     iterations: np.ndarray
+    held: np.ndarray
     markers: tuple[str, ...] = field(default=())
 
     def __len__(self) -> int:
@@ -185,9 +189,9 @@ class IKResult:
             return np.where(n > 0, np.sqrt(e2.sum(axis=1) / np.maximum(n, 1)), np.nan)
 
     @property
-    def held(self) -> np.ndarray:
-        """Frames whose angles were held, not solved (N,)."""
-        return (self.flags & int(HELD_FLAGS)) != 0
+    def held_whole(self) -> np.ndarray:
+        """Frames held whole: no coordinate solved (N,)."""
+        return np.asarray(self.held.all(axis=1))
 
     def frame(self, k: int) -> IKFrame:
         """Frame ``k`` as an :class:`IKFrame`."""
@@ -196,6 +200,7 @@ class IKResult:
             self.errors[k].copy(),
             IKFlag(int(self.flags[k])),
             int(self.iterations[k]),
+            self.held[k].copy(),
         )
 
 
@@ -341,7 +346,7 @@ class MarkerIK:
                 a row that is not finite or is exactly zero is a marker not seen.
 
         Returns:
-            The frame's solution; a held frame keeps the previous posture.
+            The frame's solution; held coordinates keep their previous value.
         """
         lab = np.asarray(positions, dtype=float)
         if lab.shape != (self.kinematics.n, 3):
@@ -351,16 +356,18 @@ class MarkerIK:
         if self._packed is not None:
             q = self._q.copy()
             errors = np.empty(self.kinematics.n)
+            held = np.zeros(self.model.nv, dtype=np.uint8)
             fbuf, ibuf = self._packed
             code = compiled.solve_frame(
-                fbuf, ibuf, np.ascontiguousarray(lab), q, errors, self._limit
+                fbuf, ibuf, np.ascontiguousarray(lab), q, errors, held, self._limit
             )
-            frame = IKFrame(q, errors, IKFlag(code >> 16), code & 0xFFFF)
+            frame = IKFrame(q, errors, IKFlag(code >> 16), code & 0xFFFF, held.astype(bool))
         else:
             frame = self._solve_plain(lab, self._q, self._limit)
-        if not frame.flags & HELD_FLAGS:
-            self._q = frame.q.copy()
-            self._limit = self.settings.max_iterations
+        self._q = frame.q.copy()
+        # a frame after held coordinates may start far from the markers: a larger budget
+        held_any = bool(frame.held.any())
+        self._limit = self.settings.first_iterations if held_any else self.settings.max_iterations
         return frame
 
     def _solve_plain(self, lab: np.ndarray, q_start: np.ndarray, limit: int) -> IKFrame:
@@ -372,16 +379,22 @@ class MarkerIK:
         flags = IKFlag(0) if seen.all() else IKFlag.OCCLUDED
         errors = np.full(n, math.nan)
         q = q_start.copy()
+        all_held = np.ones(model.nv, dtype=bool)
         if not seen.any():
-            return IKFrame(q, errors, flags | IKFlag.NO_MARKERS, 0)
+            return IKFrame(q, errors, flags | IKFlag.NO_MARKERS | IKFlag.HELD, 0, all_held)
         X = np.where(seen[:, None], X, 0.0)
         sw = np.sqrt(self._weights * seen)
         P, J = kin.evaluate_flat(q)
         rows = J.reshape(3 * n, -1)
         seen_rows = rows[np.repeat(seen, 3)]
-        if np.linalg.eigvalsh(seen_rows.T @ seen_rows)[0] < s.min_sensitivity**2:
+        A0 = seen_rows.T @ seen_rows
+        held = np.diag(A0) < s.min_sensitivity**2
+        keep = ~held
+        if not keep.any() or np.linalg.eigvalsh(A0[np.ix_(keep, keep)])[0] < s.min_sensitivity**2:
             errors[seen] = np.linalg.norm(P - X, axis=1)[seen]
-            return IKFrame(q, errors, flags | IKFlag.HELD, 0)
+            return IKFrame(q, errors, flags | IKFlag.HELD, 0, all_held)
+        if held.any():
+            flags |= IKFlag.HELD
         sw3 = np.repeat(sw, 3)
         r = (P - X).reshape(-1) * sw3
         Jw = rows * sw3[:, None]
@@ -395,8 +408,8 @@ class MarkerIK:
             A = Jw.T @ Jw
             g = Jw.T @ r
             qb, gb = q[bq], g[bv]
-            blocked = np.zeros(model.nv, dtype=bool)
-            blocked[bv] = ((qb <= lo) & (gb > 0)) | ((qb >= hi) & (gb < 0))
+            blocked = held.copy()
+            blocked[bv] |= ((qb <= lo) & (gb > 0)) | ((qb >= hi) & (gb < 0))
             free = ~blocked
             if not free.any():
                 converged = True
@@ -435,7 +448,7 @@ class MarkerIK:
         if np.any((q[bq] <= lo) | (q[bq] >= hi)):
             flags |= IKFlag.AT_LIMIT
         errors[seen] = np.linalg.norm(P - X, axis=1)[seen]
-        return IKFrame(q, errors, flags, iterations)
+        return IKFrame(q, errors, flags, iterations, held)
 
     # -- a trial ----------------------------------------------------------------------------
 
@@ -447,7 +460,7 @@ class MarkerIK:
             t: Frame times (N,) [s]; default ``0, 1, 2, ...``.
 
         Returns:
-            One row per frame; the solver then starts from the last solution.
+            One row per frame; the solver then starts from the last frame's posture.
         """
         lab = np.ascontiguousarray(positions, dtype=float)
         n_frames = lab.shape[0] if lab.ndim == 3 else -1
@@ -459,22 +472,26 @@ class MarkerIK:
         times = np.arange(n_frames, dtype=float) if t is None else np.asarray(t, dtype=float)
         Q = np.empty((n_frames, self.model.nq))
         E = np.empty((n_frames, self.kinematics.n))
+        H = np.zeros((n_frames, self.model.nv), dtype=np.uint8)
         codes = np.zeros(n_frames, dtype=np.int64)
         if self._packed is not None:
             fbuf, ibuf = self._packed
+            s = self.settings
             compiled.solve_trial(
-                fbuf, ibuf, lab, self._q, Q, E, codes, self._limit, self.settings.max_iterations
-            )
-            solved = np.flatnonzero(((codes >> 16) & int(HELD_FLAGS)) == 0)
-            if solved.size:
-                self._q = Q[solved[-1]].copy()
-                self._limit = self.settings.max_iterations
+                fbuf, ibuf, lab, self._q, Q, E, H, codes, self._limit, s.max_iterations,
+                s.first_iterations,
+            )  # fmt: skip
+            if n_frames:
+                self._q = Q[-1].copy()
+                self._limit = s.first_iterations if H[-1].any() else s.max_iterations
         else:
             for k in range(n_frames):
                 frame = self.solve(lab[k])
-                Q[k], E[k] = frame.q, frame.errors
+                Q[k], E[k], H[k] = frame.q, frame.errors, frame.held
                 codes[k] = (int(frame.flags) << 16) | frame.iterations
-        return IKResult(times, Q, E, codes >> 16, codes & 0xFFFF, self.markers.names)
+        return IKResult(
+            times, Q, E, codes >> 16, codes & 0xFFFF, H.astype(bool), self.markers.names
+        )
 
     # -- what the markers determine -----------------------------------------------------------
 

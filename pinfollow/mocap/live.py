@@ -49,11 +49,12 @@ class MarkerSample:
 
     Attributes:
         t: The sample's time stamp in this machine's LSL clock [s].
-        q: The joint angles (nq,) [rad or m]; held from the last solved sample when
-            ``flags`` has ``HELD`` or ``NO_MARKERS``.
+        q: The joint angles (nq,) [rad or m]; the coordinates in ``held`` keep the last
+            sample's values (``flags`` has ``HELD``).
         latency: From the sample's time stamp to its solution [s].
         flags: What happened (:class:`~pinfollow.mocap.ik.IKFlag`).
         errors: Each marker's error (M,) [m], NaN when not seen.
+        held: The tangent coordinates the seen markers did not determine (nv,).
     """
 
     t: float
@@ -61,6 +62,7 @@ class MarkerSample:
     latency: float
     flags: IKFlag
     errors: np.ndarray
+    held: np.ndarray
 
     @property
     def rms(self) -> float:
@@ -167,7 +169,9 @@ class LslMarkerSource:
         values = np.asarray(sample, dtype=float)
         frame = self.ik.solve(values[self._channels] * self._scale)
         latency = self._lsl.local_clock() - stamp
-        return MarkerSample(float(stamp), frame.q, float(latency), frame.flags, frame.errors)
+        return MarkerSample(
+            float(stamp), frame.q, float(latency), frame.flags, frame.errors, frame.held
+        )
 
     def __iter__(self) -> Iterator[MarkerSample]:
         """Every sample in order, waiting for each; ends when the stream is lost or closed."""

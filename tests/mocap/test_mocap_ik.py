@@ -156,22 +156,45 @@ def test_a_posture_beyond_a_limit_stops_at_the_limit(fast):
 
 
 @pytest.mark.parametrize("fast", PATHS)
-def test_an_occluded_wrist_leaves_the_elbow_undetermined_and_the_frames_held(fast):
+def test_an_occluded_wrist_holds_the_elbow_and_the_rest_follows(fast):
+    """No forearm marker seen: the elbow moves no seen marker, so it is held; the hip and
+    shoulder are still determined by the trunk and upper-arm markers, and solved."""
     model = arm_model()
     markers = marker_set(ARM_SET)
     t = np.arange(0, 2, 1 / 100)
     Q = arm_motion(t)
-    trial = record(model, markers, t, Q, occluded={"WRIST": (0.5, 0.8)})
+    trial = record(model, markers, t, Q, noise=0.0, occluded={"WRIST": (0.5, 0.8)})
     ik = MarkerIK(model, markers, q0=ARM_Q0, fast=fast)
     res = ik.solve_trial(trial.positions, trial.t)
     gap = (t >= 0.5) & (t <= 0.8)
-    assert (res.flags[gap] & IKFlag.HELD).all() and (res.flags[gap] & IKFlag.OCCLUDED).all()
-    last = np.flatnonzero(~gap & (t < 0.5))[-1]
-    np.testing.assert_array_equal(res.q[gap], np.tile(res.q[last], (gap.sum(), 1)))
+    assert (res.flags[gap] == IKFlag.HELD | IKFlag.OCCLUDED).all()
+    np.testing.assert_array_equal(res.held[gap], np.tile([False, False, True], (gap.sum(), 1)))
+    assert not res.held[~gap].any()
+    last = np.flatnonzero(t < 0.5)[-1]
+    np.testing.assert_array_equal(res.q[gap, 2], res.q[last, 2])  # the elbow, held
+    np.testing.assert_allclose(res.q[gap, :2], Q[gap, :2], atol=1e-6)  # hip, shoulder: solved
     after = t > 0.85
     assert (res.flags[after] == 0).all()
-    assert np.abs(res.q[after] - Q[after]).max() < 0.02
-    assert not res.frame(int(np.flatnonzero(gap)[0])).used.any()
+    np.testing.assert_allclose(res.q[after], Q[after], atol=1e-6)
+    assert res.frame(int(np.flatnonzero(gap)[0])).used.tolist() == [True, True, True, False]
+
+
+@pytest.mark.parametrize("fast", PATHS)
+def test_a_frame_the_seen_markers_cannot_determine_is_held_whole(fast):
+    """The wrist alone moves with every joint but gives two in-plane equations for three
+    joints: the rank test fails on all of them together, so nothing is solved."""
+    model = arm_model()
+    markers = marker_set(ARM_SET)
+    lab = world_positions(model, markers, ARM_Q0)[0]
+    ik = MarkerIK(model, markers, q0=ARM_Q0, fast=fast)
+    before = ik.solve(lab)
+    wrist_only = np.full_like(lab, np.nan)
+    wrist_only[3] = world_positions(model, markers, ARM_Q0 + 0.1)[0, 3]
+    frame = ik.solve(wrist_only)
+    assert frame.flags == IKFlag.HELD | IKFlag.OCCLUDED and frame.held.all()
+    assert frame.iterations == 0 and not frame.used.any()
+    np.testing.assert_array_equal(frame.q, before.q)
+    assert np.isfinite(frame.errors[3]) and np.isnan(frame.errors[:3]).all()
 
 
 @pytest.mark.parametrize("fast", PATHS)
@@ -196,7 +219,8 @@ def test_a_frame_without_markers_is_held_and_flagged(fast):
     ik = MarkerIK(model, markers, q0=ARM_Q0 + 0.05, fast=fast)
     first = ik.solve(lab)
     none = ik.solve(np.full((4, 3), np.nan))
-    assert none.flags & IKFlag.NO_MARKERS and none.iterations == 0
+    assert none.flags == IKFlag.NO_MARKERS | IKFlag.HELD | IKFlag.OCCLUDED
+    assert none.iterations == 0 and none.held.all()
     np.testing.assert_array_equal(none.q, first.q)
     assert np.isnan(none.rms) and not none.used.any()
     zeros = ik.solve(np.zeros((4, 3)))  # an exporter's zeros: nothing seen either

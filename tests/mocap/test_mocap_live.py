@@ -40,7 +40,7 @@ def test_each_sample_is_solved_with_its_time_stamp_latency_and_flags():
     t = np.arange(0, 1.0, 0.01)
     Q = arm_motion(t)
     lab = world_to_lab(markers, world_positions(arm_model(), markers, Q))
-    lab[30, 3] = np.nan  # the wrist hidden: the elbow undetermined, the frame held
+    lab[30, 3] = np.nan  # the wrist hidden: the elbow undetermined, held
     lab[50, 2] = 0.0  # an exporter's zeros for the elbow marker: left out
     name = unique("mocap")
     outlet = open_mocap_outlet(markers.names, name=name, rate=100.0)
@@ -66,7 +66,9 @@ def test_each_sample_is_solved_with_its_time_stamp_latency_and_flags():
     solved = np.array([k for k in range(len(t)) if k != 30])
     np.testing.assert_allclose(q[solved], Q[solved], atol=2e-5)  # float32 channels: ~1e-7 m
     assert samples[30].flags == IKFlag.HELD | IKFlag.OCCLUDED
-    np.testing.assert_array_equal(samples[30].q, samples[29].q)
+    assert samples[30].held.tolist() == [False, False, True]  # the elbow: no forearm marker
+    assert samples[30].q[2] == samples[29].q[2]
+    np.testing.assert_allclose(samples[30].q[:2], Q[30, :2], atol=2e-5)
     assert samples[50].flags == IKFlag.OCCLUDED and np.isnan(samples[50].errors[2])
     assert samples[10].flags == 0 and samples[10].rms < 1e-5
     del outlet
