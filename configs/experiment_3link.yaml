@@ -70,3 +70,13 @@ follower:
 simulation:
   dt: 0.02
   initial: {hip: 0.0, shoulder: -2.7, elbow: 0.5235987755982988}
+# The paper's four marker clusters (section V: Optitrack on the hip, shoulder, elbow and
+# wrist), on the right side of the body (-y), for `pinfollow ik` (docs/mocap.md). The
+# capture volume is Motive's Y-up: its y is the world's z.
+markers:
+  set:
+    HIP: {frame: trunk, at: [0.05, -0.10, 0.08]}
+    SHOULDER: {frame: trunk, at: [0.0, -0.12, 0.60]}
+    ELBOW: {frame: upper_arm, at: [0.0, -0.06, 0.30]}
+    WRIST: {frame: forearm, at: [0.0, -0.04, 0.25]}
+  world: {rpy: [1.5707963267948966, 0.0, 0.0]}

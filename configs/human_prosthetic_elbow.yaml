@@ -93,3 +93,24 @@ follower:
 simulation:
   dt: 0.01
   initial: {right_shoulder_Z: 0.3, right_elbow_Z: 0.5}
+# An ISB-style upper-body marker set for `pinfollow ik` (docs/mocap.md, with a picture):
+# thorax C7, T8, IJ (incisura jugularis), PX (xiphoid); L3 on the abdomen; AC (acromion)
+# on the clavicle; UA (lateral mid-humerus), EL, EM (lateral, medial epicondyle) on the
+# upper arm; RS, US (radial, ulnar styloid) on the forearm; MCP2 (second metacarpal head)
+# on the hand. Positions [m] in the segments' ISB frames (x anterior, y up, z right).
+# The capture volume is Motive's Y-up: its y is the world's z.
+markers:
+  set:
+    C7: {frame: middle_thorax, at: [-0.06, 0.23, 0.0]}
+    T8: {frame: middle_thorax, at: [-0.11, 0.06, 0.0]}
+    IJ: {frame: middle_thorax, at: [0.05, 0.17, 0.0]}
+    PX: {frame: middle_thorax, at: [0.10, 0.0, 0.0]}
+    L3: {frame: middle_abdomen, at: [-0.09, 0.08, 0.0]}
+    AC: {frame: right_clavicle, at: [0.0, -0.035, 0.20]}
+    UA: {frame: right_upperarm, at: [0.0, -0.13, 0.045]}
+    EL: {frame: right_upperarm, at: [0.0, -0.27, 0.04]}
+    EM: {frame: right_upperarm, at: [0.0, -0.27, -0.045]}
+    RS: {frame: right_lowerarm, at: [0.0, -0.275, 0.035]}
+    US: {frame: right_lowerarm, at: [0.0, -0.275, -0.035]}
+    MCP2: {frame: right_hand, at: [0.01, -0.08, 0.025]}
+  world: {rpy: [1.5707963267948966, 0.0, 0.0]}
