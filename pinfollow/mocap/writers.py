@@ -21,6 +21,10 @@ from .readers import optional
 from .trial import MarkerTrial, metres_per
 from .xdf import XdfStream, write_xdf
 
+#: The most frames ezc3d writes in a C3D file (the header's 16-bit frame numbers): it cuts
+#: a longer trial there without a word, so :func:`write_c3d` refuses one.
+C3D_MAX_FRAMES = 65535
+
 
 def write_c3d(
     path: str | os.PathLike[str],
@@ -44,6 +48,11 @@ def write_c3d(
     ezc3d = optional("ezc3d", "writing a .c3d file")
     if len(trial) > 1 and not np.allclose(np.diff(trial.t), np.diff(trial.t)[0], rtol=1e-6):
         raise PinfollowError(f"{path}: a C3D file needs evenly spaced frames")
+    if len(trial) > C3D_MAX_FRAMES:
+        raise PinfollowError(
+            f"{path}: {len(trial)} frames do not fit a C3D file written by ezc3d (its header "
+            f"counts frames in 16 bits: {C3D_MAX_FRAMES} at most); write an .xdf or .csv file"
+        )
     scale = metres_per(unit, "unit") if unit else 1.0
     rate = trial.rate if len(trial) > 1 else 100.0
     c3d = ezc3d.c3d()
