@@ -7,7 +7,9 @@ Jacobians), :mod:`.ik` (the per-frame inverse kinematics and its flags), :mod:`.
 :mod:`.trial` (marker positions over time), :mod:`.channels` (which channel holds which
 marker), :mod:`.readers` and :mod:`.writers` (C3D, XDF, CSV), :mod:`.xdf` (the XDF
 container), :mod:`.live` (a live LSL ``Mocap`` stream), :mod:`.synthetic` (markers placed
-on a model, for tests and examples). The formats and the method: ``docs/mocap.md``.
+on a model, for tests and examples), :mod:`.conversion` (a trial to angles: what
+``pinfollow ik`` does), :mod:`.report` (its outputs), :mod:`.isb` (the bundled models'
+angles as the ISB reports them). The formats and the method: ``docs/mocap.md``.
 
 Importing this package imports NumPy and Pinocchio only; ezc3d, pyxdf, pylsl and numba
 are imported when a file, a stream or the compiled solver needs them.
