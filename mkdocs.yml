@@ -18,6 +18,7 @@ nav:
   - Models: models.md
   - Agents (followers, leaders): agents.md
   - Device bridge: bridge.md
+  - Motion capture: mocap.md
   - Personalisation: personalisation.md
   - Clusters: cluster.md
   - Outputs: outputs.md
