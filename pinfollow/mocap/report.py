@@ -51,7 +51,8 @@ def summary(conv: Conversion, model: pin.Model) -> dict[str, Any]:
     Keys: ``trial``, ``stream``, ``frames``, ``rate_hz``, ``duration_s``,
     ``time_offset_s`` (the trial's first time stamp), ``markers`` (the names),
     ``rms_m`` (over every marker error used), ``rms_per_marker_m``, ``max_error_m``,
-    ``seen_fraction`` (per marker), ``flagged`` (frames per flag), ``held`` (the spans of
+    ``seen_fraction`` (per marker), ``flagged`` (frames per flag), ``flagged_spans`` (per
+    flag, the spans ``[t_first, t_last]`` [s] of the frames it flags), ``held`` (the spans of
     frames with held joints, ``[t_first, t_last]`` [s]), ``held_frames`` (per joint, the
     frames it was held in), ``gaps`` (per marker, the spans it was not seen),
     ``posture`` (the starting posture by joint), ``static`` (spread and residual per
@@ -101,6 +102,11 @@ def summary(conv: Conversion, model: pin.Model) -> dict[str, Any]:
             n: float((~np.isnan(res.errors[:, m])).mean()) for m, n in enumerate(names)
         },
         "flagged": flags,
+        "flagged_spans": {
+            f.name.lower(): _runs((res.flags & int(f)) != 0, res.t)
+            for f in IKFlag
+            if f.name is not None
+        },
         "held": _runs(np.asarray(res.held.any(axis=1)), res.t),
         "held_frames": held_frames,
         "gaps": {n: _runs(np.isnan(res.errors[:, m]), res.t) for m, n in enumerate(names)},

@@ -74,6 +74,8 @@ def test_ik_writes_angles_a_recording_replays(tmp_path, capsys):
     assert report["frames"] == 600 and report["markers"] == ["HIP", "SHOULDER", "ELBOW", "WRIST"]
     assert report["flagged"]["occluded"] == 41 and report["flagged"]["held"] == 0
     assert report["gaps"]["ELBOW"] == [[1.0, 1.2]] and report["gaps"]["HIP"] == []
+    assert report["flagged_spans"]["occluded"] == [[1.0, 1.2]]
+    assert report["flagged_spans"]["held"] == []
     assert 0.4e-3 < report["rms_m"] < 1.2e-3
     assert (out / "residual.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     again = MarkerSet.from_mapping(yaml.safe_load((out / "markers.yaml").read_text())["markers"])
