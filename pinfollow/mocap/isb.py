@@ -32,6 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from ..errors import UnknownFrameError
+
 #: The bundled human's frames the ISB angles relate.
 THORAX, HUMERUS, FOREARM = "middle_thorax", "right_upperarm", "right_lowerarm"
 
@@ -98,11 +100,11 @@ def thoracohumeral(model: pin.Model, data: pin.Data, q: np.ndarray) -> IsbAngles
         q: The posture, e.g. a row of ``pinfollow ik``'s ``trajectory.csv``.
 
     Raises:
-        ValueError: A frame the model does not have.
+        UnknownFrameError: A frame the model does not have (with the frames it has).
     """
     for name in (THORAX, HUMERUS, FOREARM):
         if not model.existFrame(name):
-            raise ValueError(f"the model has no frame {name!r}: the ISB angles need it")
+            raise UnknownFrameError(name, [f.name for f in model.frames])
     pin.framesForwardKinematics(model, data, np.asarray(q, dtype=float))
     thorax, humerus, forearm = (
         data.oMf[model.getFrameId(n)].rotation for n in (THORAX, HUMERUS, FOREARM)

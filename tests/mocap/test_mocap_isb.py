@@ -9,6 +9,7 @@ import pinocchio as pin
 import pytest
 from mocap_cases import arm_model, human
 
+from pinfollow.errors import UnknownFrameError
 from pinfollow.mocap.isb import sagittal_flexion, thoracohumeral, yxy, zxy
 
 
@@ -79,7 +80,7 @@ def test_the_elevation_is_the_angle_between_thorax_and_humerus():
 
 def test_a_model_without_the_frames_is_refused():
     model = pin.buildSampleModelManipulator()
-    with pytest.raises(ValueError, match="no frame 'middle_thorax'"):
+    with pytest.raises(UnknownFrameError, match="unknown frame 'middle_thorax'"):
         thoracohumeral(model, model.createData(), pin.neutral(model))
 
 
