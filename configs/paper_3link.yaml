@@ -30,9 +30,8 @@ follower:
 simulation:
   dt: 0.01
   initial: {hip: 0.0, shoulder: -2.748893571891069, elbow: 0.5235987755982988}
-# The paper's four marker clusters (section V: Optitrack on the hip, shoulder, elbow and
-# wrist), on the right side of the body (-y), for `pinfollow ik` (docs/mocap.md). The
-# capture volume is Motive's Y-up: its y is the world's z.
+# The paper's four marker clusters (section V) for `pinfollow ik`, in Motive's Y-up lab
+# (docs/mocap.md).
 markers:
   set:
     HIP: {frame: trunk, at: [0.05, -0.10, 0.08]}

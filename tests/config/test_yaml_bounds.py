@@ -76,7 +76,7 @@ def test_aliases_may_add_up_to_the_bound_and_not_beyond():
 def test_check_refuses_an_alias_bomb_without_allocating(tmp_path, capsys):
     path = tmp_path / "bomb.yaml"
     path.write_text(BASE + alias_bomb("name"))
-    assert len(path.read_bytes()) < 2000
+    assert len(path.read_bytes()) < 3000  # paper_3link (1.4 kB with its markers) and the bomb
     tracemalloc.start()
     try:
         assert main(["check", str(path)]) == 2
