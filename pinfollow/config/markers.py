@@ -166,5 +166,12 @@ def build_markers(r: Reader, model: pin.Model) -> dict[str, Any] | None:
     try:
         entries, world = parse_markers(value, frames=frames)
     except ConfigError as exc:
+        if exc.key is not None and exc.key.endswith(".frame"):
+            # most often a config made for another model (model.urdf changed): say how out
+            exc = ConfigError(
+                f"{exc.problem} (a marker set belongs to its model: adapt markers.set to "
+                "this one, or drop it with --set markers=null)",
+                key=exc.key,
+            )
         raise exc.located(file=r.file) from None
     return markers_to_mapping(entries, world)

@@ -157,6 +157,7 @@ def test_bad_inputs_exit_2_naming_the_file_and_writing_nothing(tmp_path, capsys,
     assert (
         "lab.yaml: markers.set.WRIST.frame: unknown frame 'forarm'. Did you mean 'forearm'" in err
     )
+    assert "a marker set belongs to its model" in err and "--set markers=null" in err
     # every marker missing in a frame
     gap = trial_of(0.5)
     positions = gap.positions.copy()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import CONTINUOUS_URDF, PAPER_3LINK, read_config, set_key
+from conftest import CONTINUOUS_URDF, DELETE, PAPER_3LINK, read_config, set_key
 
 import pinfollow as pf
 from pinfollow.sim.trajectory import coordinate_names
@@ -63,6 +63,7 @@ def test_joints_with_several_coordinates_are_numbered(continuous_robot, free_fly
 def continuous_config(duration: float = 0.2) -> dict:
     """The continuous-joint arm: j1 and wheel (continuous) lead, roll (continuous) follows."""
     cfg = set_key(read_config(PAPER_3LINK), "model.urdf", str(CONTINUOUS_URDF))
+    cfg = set_key(cfg, "markers", DELETE)  # the paper's marker set is on the 3-link arm's frames
     cfg = set_key(cfg, "partition", {"leader": ["j1", "wheel"], "follower": ["roll"]})
     cfg = set_key(cfg, "task.frame", "tip")
     cfg = set_key(cfg, "task.axes", ["x", "y", "z"])
