@@ -13,7 +13,6 @@ that cannot be written raises :class:`~pinfollow.errors.OutputError` (an ``OSErr
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 import tempfile
 from collections.abc import Iterator
@@ -21,6 +20,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from ..errors import OutputError
+from . import strictjson
 
 
 def umask() -> int:
@@ -135,5 +135,13 @@ def write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
 
 
 def write_json(path: str | os.PathLike[str], data: Any) -> Path:
-    """Write ``data`` as indented JSON (key order kept) to ``path`` atomically."""
-    return write_text(path, json.dumps(data, indent=2, default=str) + "\n")
+    """Write ``data`` as indented strict JSON (key order kept) to ``path`` atomically.
+
+    NaN and infinite numbers are written ``null`` (:mod:`pinfollow.files.strictjson`): every
+    JSON parser reads the file.
+
+    Raises:
+        TypeError: ``data`` holds a value JSON has no form for (nothing is written).
+        OutputError: The file cannot be written.
+    """
+    return write_text(path, strictjson.dumps(data) + "\n")
