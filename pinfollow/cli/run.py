@@ -7,17 +7,12 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ..errors import OutputError
-from ..files.atomic import write_json, write_text
-from ..files.runfolder import INCOMPLETE, RunFolder, check_writable_folder
+from ..sim import outputs
 from .common import add_debug, add_overrides, config_path, positive_number
 
 if TYPE_CHECKING:
     from ..sim.scenario import Scenario
     from ..sim.trajectory import Trajectory
-
-#: The files of a run folder (``pinfollow run --out``); a folder holding others is not replaced.
-RUN_FILES = ("config.yaml", "trajectory.csv", "metrics.json", "trajectory.png")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -56,29 +51,23 @@ def add_view_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--open", action="store_true", help="open the viewer in a web browser")
 
 
-def write_partial(folder: RunFolder, exc: BaseException) -> bool:
-    """After a run failed halfway: write the rows it computed and where it stopped.
+def write_partial(writer: outputs.RunWriter, exc: BaseException) -> bool:
+    """After a run failed halfway: write the rows it computed and where it stopped, and say so.
 
-    ``trajectory.csv`` gets the steps recorded before the failure, ``metrics.json`` the
-    metrics of those steps (when there are at least two) with ``status: "failed"``,
-    ``stopped_at_step``, ``stopped_at_time`` [s] and ``error``. The folder is then marked
-    incomplete by :class:`~pinfollow.files.runfolder.RunFolder`. Returns ``False`` when the
-    exception carries no partial trajectory.
+    :meth:`~pinfollow.sim.outputs.RunWriter.write_failed` writes the files; the folder is
+    then marked incomplete when the exception leaves the writer's block. Returns ``False``
+    when the exception carries no partial trajectory.
     """
     partial = getattr(exc, "partial_trajectory", None)
     if partial is None:
         return False
-    partial.write_csv(folder.file("trajectory.csv"))
-    metrics: dict = partial.metrics() if len(partial) >= 2 else {}
-    for key in ("status", "stopped_at_step", "stopped_at_time", "error"):
-        metrics[key] = partial.info[key]
-    write_json(folder.file("metrics.json"), metrics)
-    out = folder.path
+    writer.write_failed(partial)
+    out = writer.path
     print(
         f"run stopped at step {partial.info['stopped_at_step']} "
         f"(t = {partial.info['stopped_at_time']:g} s): {partial.info['error']}; "
-        f"wrote the {len(partial)} steps before it to {out}/trajectory.csv and "
-        f"status 'failed' to {out}/metrics.json (the folder is marked {INCOMPLETE})",
+        f"wrote the {len(partial)} steps before it to {out}/{outputs.TRAJECTORY} and "
+        f"status 'failed' to {out}/{outputs.METRICS} (the folder is marked {outputs.INCOMPLETE})",
         file=sys.stderr,
     )
     return True
@@ -108,50 +97,61 @@ def _report_safety(traj, metrics: dict) -> None:  # noqa: ANN001
 def cmd_run(args: argparse.Namespace) -> int:
     """``pinfollow run``: simulate, then write trajectory.csv, metrics.json, config.yaml, trajectory.png.
 
-    The folder is written as one unit (:class:`~pinfollow.files.runfolder.RunFolder`): it holds
+    The folder is written as one unit (:class:`~pinfollow.sim.outputs.RunWriter`): it holds
     the new run once complete, or the steps done marked incomplete when the run failed.
     """
     from ..config import dump_config, load_config
     from ..fast import kernels
-    from ..sim.loop import simulate
 
     kernels.use_compiled(args.jit)  # a single run: the plain path unless asked
     path = config_path(args.config)
     out = Path(args.out) if args.out else Path("runs") / path.stem
-    check_writable_folder(out, "--out", RUN_FILES)
+    outputs.check_out(out)
     scenario = load_config(path, args.overrides, with_visuals=args.view)
-    try:
-        with RunFolder(out, key="--out", replaces=RUN_FILES) as folder:
-            write_text(folder.file("config.yaml"), dump_config(scenario.config))
-            try:
-                if args.view:
-                    from ..viz import live_viewer
-
-                    with live_viewer(scenario, speed=args.speed, open_browser=args.open) as on_step:
-                        traj = simulate(scenario, on_step=on_step)
-                else:
-                    traj = simulate(scenario)
-            except BaseException as exc:
-                write_partial(folder, exc)
-                raise
-            metrics = traj.metrics()
-            if scenario.out_of_reach:
-                metrics["targets_out_of_reach"] = float(len(scenario.out_of_reach))
-            _write_outputs(folder, scenario, traj, metrics, path, plot=not args.no_plot)
-    except OutputError as exc:
-        if exc.path == out or exc.key is not None:
-            raise
-        raise OutputError(f"{exc.path.name} {exc.problem}", out, "--out") from None
-    _report_run(scenario, traj, metrics, path)
-    print(
-        f"wrote {out}/trajectory.csv, metrics.json, config.yaml"
-        + ("" if args.no_plot else ", trajectory.png")
-    )
+    run_into(out, scenario, dump_config(scenario.config), path, args)
     return 0
 
 
-def _write_outputs(
-    folder: RunFolder,
+def run_into(
+    out: Path, scenario: Scenario, config_text: str, path: Path, args: argparse.Namespace
+) -> tuple[Trajectory, dict]:
+    """Simulate ``scenario`` into the run folder ``out`` and print the summary (``run``, ``rerun``).
+
+    ``args`` holds ``view``, ``speed``, ``open`` and ``no_plot``. The folder is written as
+    one unit (:class:`~pinfollow.sim.outputs.RunWriter`).
+
+    Returns:
+        The trajectory and its metrics.
+    """
+    from ..sim.loop import simulate
+
+    with outputs.RunWriter(out, outputs.RUN) as writer:
+        writer.write_config(config_text)
+        try:
+            if args.view:
+                from ..viz import live_viewer
+
+                with live_viewer(scenario, speed=args.speed, open_browser=args.open) as on_step:
+                    traj = simulate(scenario, on_step=on_step)
+            else:
+                traj = simulate(scenario)
+        except BaseException as exc:
+            write_partial(writer, exc)
+            raise
+        metrics = traj.metrics()
+        if scenario.out_of_reach:
+            metrics["targets_out_of_reach"] = float(len(scenario.out_of_reach))
+        write_run(writer, scenario, traj, metrics, path, plot=not args.no_plot)
+    _report_run(scenario, traj, metrics, path)
+    print(
+        f"wrote {out}/{outputs.TRAJECTORY}, {outputs.METRICS}, {outputs.CONFIG}"
+        + ("" if args.no_plot else f", {outputs.PLOT}")
+    )
+    return traj, metrics
+
+
+def write_run(
+    writer: outputs.RunWriter,
     scenario: Scenario,
     traj: Trajectory,
     metrics: dict,
@@ -159,14 +159,11 @@ def _write_outputs(
     plot: bool,
 ) -> None:
     """trajectory.csv, metrics.json and (with ``plot``) trajectory.png into the run folder."""
-    traj.write_csv(folder.file("trajectory.csv"))
-    write_json(folder.file("metrics.json"), metrics)
+    writer.write_trajectory(traj)
+    writer.write_metrics(metrics)
     if plot:
-        from ..sim.plotting import plot_trajectory  # matplotlib: only when a plot is drawn
-
-        plot_trajectory(
+        writer.write_plot(
             traj,
-            folder.file("trajectory.png"),
             leader=scenario.partition.leader_names,
             follower=scenario.partition.follower_names,
             title=f"{scenario.config.get('name', path.stem)}: {scenario.config['follower']['type']}",

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
-from ..errors import PinfollowError
 from .common import add_debug
 from .run import add_view_options
 
@@ -23,20 +23,23 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def cmd_view(args: argparse.Namespace) -> int:
     """``pinfollow view``: replay a run directory in the browser, or export it as HTML."""
     from ..fast import kernels
-    from ..files.runfolder import check_complete
+    from ..files.pids import pid_alive
+    from ..sim.outputs import open_run
     from ..viz import view_run
 
     kernels.use_compiled(False)  # a replay: no kernel to load
 
-    run_dir = Path(args.run_dir)
-    if not run_dir.is_dir():
-        raise PinfollowError(
-            f"{run_dir}: not a folder (expected a run folder written by 'pinfollow run --out')"
+    record = open_run(Path(args.run_dir))  # a complete run, or exit 2 saying why
+    for staging, pid in record.unfinished_beside():
+        state = "still being written" if pid_alive(pid) else "killed before it was complete"
+        print(
+            f"note: {staging} holds a newer run into {record.folder} by process {pid}, "
+            f"{state}; shown is the complete run in {record.folder}",
+            file=sys.stderr,
         )
-    check_complete(run_dir)
     if args.html is not None:
         from ..files.atomic import check_writable_file
 
         check_writable_file(args.html, "--html")
-    view_run(run_dir, html=args.html, speed=args.speed, open_browser=args.open)
+    view_run(record.folder, html=args.html, speed=args.speed, open_browser=args.open)
     return 0

@@ -38,6 +38,7 @@ import json
 import os
 import shutil
 import socket
+import stat
 import tempfile
 import time
 from collections.abc import Collection
@@ -96,14 +97,16 @@ def check_writable_folder(
             whole, so nothing else may be in it). ``None``: no check of the contents.
 
     Raises:
-        OutputError: ``path`` is a file, lies under a file, its parent cannot be written,
-            or it holds files that are not a run's (naming ``key``, the path and why).
+        OutputError: ``path`` is a file (or a pipe, a device), lies under a file, cannot
+            be examined (``/proc/1/cwd``), its parent cannot be written, or it holds files
+            that are not a run's (naming ``key``, the path and why).
     """
     path = Path(path)
-    if path.exists() and not path.is_dir():
-        raise OutputError("is a file, not a folder", path, key)
-    if path.is_dir() and replaces is not None:
-        foreign = _foreign_entries(path, replaces)
+    kind = _kind_of(path, key)
+    if kind not in (None, "folder"):
+        raise OutputError(f"is {kind}, not a folder", path, key)
+    if kind == "folder" and replaces is not None:
+        foreign = _foreign_entries(path, replaces, key)
         if foreign:
             shown = ", ".join(foreign[:5]) + (
                 f", ... ({len(foreign) - 5} more)" if len(foreign) > 5 else ""
@@ -114,26 +117,71 @@ def check_writable_folder(
                 path,
                 key,
             )
-    for parent in Path(os.path.abspath(path)).parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise OutputError(
-                    f"{parent} is a file, so no folder can be made under it", path, key
-                )
-            if not os.access(parent, os.W_OK | os.X_OK):
-                raise OutputError(f"the folder {parent} cannot be written", path, key)
-            break
+    target = Path(os.path.realpath(path)) if kind == "folder" else Path(os.path.abspath(path))
+    for parent in target.parents:
+        parent_kind = _kind_of(parent, key, shown=path)
+        if parent_kind is None:
+            continue
+        if parent_kind != "folder":
+            raise OutputError(f"{parent} is a file, so no folder can be made under it", path, key)
+        if not os.access(parent, os.W_OK | os.X_OK) or _read_only_mount(parent):
+            raise OutputError(f"the folder {parent} cannot be written", path, key)
+        break
     return path
 
 
-def _foreign_entries(path: Path, replaces: Collection[str]) -> list[str]:
-    """Entries of ``path`` that are not files of a run (sub-folders end with ``/``)."""
+def _kind_of(path: Path, key: str | None, shown: Path | None = None) -> str | None:
+    """``None`` (nothing there), ``"folder"``, or what else the path is (``"a file"`` ...).
+
+    Raises:
+        OutputError: The path cannot be examined (permission denied on the way, a loop of
+            symbolic links, a name too long).
+    """
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        if os.path.islink(path):
+            return "a symbolic link to nothing"
+        return None
+    except NotADirectoryError:
+        return None  # a file on the way: reported for that parent
+    except OSError as exc:
+        raise OutputError(
+            f"cannot be examined: {exc.strerror or exc}", shown or path, key
+        ) from None
+    if stat.S_ISDIR(mode):
+        return "folder"
+    if stat.S_ISREG(mode):
+        return "a file"
+    if stat.S_ISFIFO(mode):
+        return "a named pipe"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    return "not a regular file"
+
+
+def _read_only_mount(path: Path) -> bool:
+    """Whether ``path`` lies on a file system mounted read-only (root passes ``os.access``)."""
+    try:
+        return bool(os.statvfs(path).f_flag & os.ST_RDONLY)
+    except (OSError, AttributeError):
+        return False
+
+
+def _foreign_entries(path: Path, replaces: Collection[str], key: str | None) -> list[str]:
+    """Entries of ``path`` that are not files of a run (sub-folders end with ``/``).
+
+    Raises:
+        OutputError: The folder cannot be listed (it is not ours to replace).
+    """
     allowed = {*replaces, INCOMPLETE}
     out = []
     try:
         entries = sorted(path.iterdir())
-    except OSError:
-        return []
+    except OSError as exc:
+        raise OutputError(f"cannot be listed: {exc.strerror or exc}", path, key) from None
     for entry in entries:
         if entry.is_dir() and not entry.is_symlink():
             out.append(entry.name + "/")
@@ -159,6 +207,9 @@ class RunFolder:
             existing folder at ``path`` is replaced whole, so it may hold only these (and
             the marker); anything else — the user's own files, a sub-folder, ``--out .``
             — is refused before anything is written.
+        sweep: Remove staging folders of ``path`` left by dead processes when opening
+            (a batch of many run folders in one parent sweeps once, with
+            :func:`sweep_stale_in`, instead of once per folder).
 
     Attributes:
         path: The final folder, as given.
@@ -167,11 +218,17 @@ class RunFolder:
     """
 
     def __init__(
-        self, path: str | os.PathLike[str], *, key: str = "--out", replaces: Collection[str] = ()
+        self,
+        path: str | os.PathLike[str],
+        *,
+        key: str = "--out",
+        replaces: Collection[str] = (),
+        sweep: bool = True,
     ) -> None:
         self.path = Path(path)
         self.key = key
         self.replaces = tuple(replaces)
+        self.sweep = sweep
         self.staging: Path | None = None
         # where the rename happens: absolute, a symbolic link followed
         self._target = Path(
@@ -193,7 +250,8 @@ class RunFolder:
         parent = self._target.parent
         try:
             parent.mkdir(parents=True, exist_ok=True)
-            sweep_stale(self._target)
+            if self.sweep:
+                sweep_stale(self._target)
             staging = Path(
                 tempfile.mkdtemp(prefix=f".{self._target.name}{STAGING}{_owner_tag()}-", dir=parent)
             )
@@ -336,19 +394,63 @@ def sweep_stale(path: str | os.PathLike[str]) -> list[Path]:
         The folders removed.
     """
     path = Path(path)
-    removed: list[Path] = []
     if not path.parent.is_dir():
+        return []
+    return _sweep(path.parent, path.name)
+
+
+def sweep_stale_in(parent: str | os.PathLike[str]) -> list[Path]:
+    """Remove every staging and replaced folder in ``parent`` left by processes that are gone."""
+    parent = Path(parent)
+    return _sweep(parent, None) if parent.is_dir() else []
+
+
+def _sweep(parent: Path, name: str | None) -> list[Path]:
+    removed: list[Path] = []
+    try:
+        entries = list(parent.iterdir())
+    except OSError:
         return removed
-    for infix in (STAGING, REPLACED):
-        prefix = f".{path.name}{infix}"
-        for entry in path.parent.iterdir():
-            if not entry.name.startswith(prefix) or not entry.is_dir() or entry.is_symlink():
-                continue
-            pid = _owner_pid(entry.name[len(path.name) + 1 :], infix)
-            if pid is not None and not pid_alive(pid):
-                shutil.rmtree(entry, ignore_errors=True)
-                removed.append(entry)
+    for entry in entries:
+        owner = _stale_owner(entry, name)
+        if owner is not None and not pid_alive(owner):
+            shutil.rmtree(entry, ignore_errors=True)
+            removed.append(entry)
     return removed
+
+
+def _stale_owner(entry: Path, name: str | None) -> int | None:
+    """The pid of the process that made ``entry``, a staging or replaced folder (of ``name``)."""
+    if not entry.name.startswith(".") or not entry.is_dir() or entry.is_symlink():
+        return None
+    for infix in (STAGING, REPLACED):
+        of, found, _ = entry.name[1:].partition(infix)
+        if found and (name is None or of == name):
+            return _owner_pid(entry.name[1 + len(of) :], infix)
+    return None
+
+
+def unfinished_beside(path: str | os.PathLike[str]) -> list[tuple[Path, int]]:
+    """Staging folders of ``path`` made on this machine: ``(folder, pid)``, newest first.
+
+    A reader shows them beside the run it reads: a newer run into the same folder that
+    was killed (its process is gone) or is still being written.
+    """
+    path = Path(os.path.abspath(path))
+    out: list[tuple[Path, float, int]] = []
+    prefix = f".{path.name}{STAGING}"
+    try:
+        entries = list(path.parent.iterdir())
+    except OSError:
+        return []
+    for entry in entries:
+        if entry.name.startswith(prefix) and entry.is_dir() and not entry.is_symlink():
+            pid = _owner_pid(entry.name[len(path.name) + 1 :], STAGING)
+            if pid is not None:
+                with contextlib.suppress(OSError):
+                    out.append((entry, entry.stat().st_mtime, pid))
+    out.sort(key=lambda item: -item[1])
+    return [(p, pid) for p, _, pid in out]
 
 
 def incomplete_reason(path: str | os.PathLike[str]) -> str | None:

@@ -17,7 +17,7 @@ import pinocchio as pin
 
 from ..errors import PinfollowError
 from ..files.atomic import check_writable_file, write_text
-from ..files.runfolder import check_complete
+from ..sim.outputs import CONFIG, open_run
 from ..sim.trajectory import Trajectory, coordinate_names
 from ._deps import require_meshcat
 from .animation import DEFAULT_FPS, build_animation, frame_rows
@@ -75,27 +75,19 @@ def view_points(model: pin.Model, qs: np.ndarray, extra: np.ndarray) -> np.ndarr
 def load_run(run_dir: str | os.PathLike[str]) -> tuple[Any, Trajectory]:
     """The scenario (``config.yaml``, with visuals) and the trajectory of a run directory.
 
+    The folder is opened by :func:`pinfollow.sim.outputs.open_run`.
+
     Raises:
         IncompleteRunError: The folder holds a failed, killed or unfinished run
             (:func:`pinfollow.files.runfolder.check_complete`).
-        PinfollowError: When the directory lacks its files or they do not match.
+        PinfollowError: When the directory lacks its files, holds no rows, or they do not
+            match.
     """
     from ..config import load_config
 
-    run_dir = Path(run_dir)
-    if not run_dir.is_dir():
-        raise PinfollowError(f"{run_dir}: not a run directory")
-    check_complete(run_dir)
-    missing = [
-        n for n in ("config.yaml", "trajectory.csv", "metrics.json") if not (run_dir / n).is_file()
-    ]
-    if missing:
-        raise PinfollowError(
-            f"{run_dir}: missing {', '.join(missing)} "
-            "(expected a directory written by 'pinfollow run --out')"
-        )
-    scenario = load_config(run_dir / "config.yaml", with_visuals=True)
-    traj = Trajectory.read_csv(run_dir / "trajectory.csv")
+    record = open_run(run_dir)
+    traj = record.trajectory()
+    scenario = load_config(record.config_path, with_visuals=True)
     expected = coordinate_names(scenario.robot.model, "q", tangent=False)
     if list(traj.q_names) != expected:
         missing = [n for n in expected if n not in traj.q_names]
@@ -104,8 +96,8 @@ def load_run(run_dir: str | os.PathLike[str]) -> tuple[Any, Trajectory]:
         if extra:
             why += f"{'; ' if missing else ', and '}{extra} column(s) not of the model"
         raise PinfollowError(
-            f"{run_dir / 'trajectory.csv'}: its configuration columns do not match the model "
-            f"of config.yaml (expected {', '.join(expected)}; {why})"
+            f"{record.trajectory_path}: its configuration columns do not match the model "
+            f"of {CONFIG} (expected {', '.join(expected)}; {why})"
         )
     return scenario, traj
 
