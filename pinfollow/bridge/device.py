@@ -27,12 +27,13 @@ import pinocchio as pin
 
 from ..config import dump_config
 from ..errors import PinfollowError
+from ..sim import outputs
 from ..sim.loop import leader_command
 from ..sim.scenario import Scenario
 from ..sim.trajectory import coordinate_names
 from . import protocol as p
 from .config import layout_of
-from .log import TrajectoryLog, finalize_run
+from .log import TrajectoryLog, finish_session
 from .metrics import StreamMetrics
 from .timing import LatencyHistogram, RateMeter, Ticker, peak_rss_mb, real_time_process
 from .transport import DeviceEnd
@@ -125,7 +126,8 @@ class Device:
     Args:
         scenario: The config at the device's rate (``dt = 1/rate``).
         end: The device's end of a transport.
-        out: Output folder.
+        out: Output folder: a run folder (:class:`pinfollow.sim.outputs.RunWriter`),
+            checked here, before anything runs.
         duration: Run time [s] (default: the config's duration).
         timeout: How long after a tick's start its answer may arrive [s] (default 0.9/rate).
         connect_timeout: How long to wait for serve's WELCOME before giving up [s].
@@ -147,6 +149,7 @@ class Device:
         quiet: bool = False,
         realtime: bool = False,
     ):
+        self.out = outputs.check_out(out)
         self.scenario = scenario
         self.rate_hz = 1.0 / scenario.dt
         self.duration = scenario.duration if duration is None else float(duration)
@@ -161,7 +164,6 @@ class Device:
             )
         self.connect_timeout = float(connect_timeout)
         self.end = end
-        self.out = Path(out)
         self.send_qdot = send_qdot
         self.quiet = quiet
         self.realtime = realtime
@@ -249,7 +251,13 @@ class Device:
         plant = self.plant
         n_ticks = int(round(self.duration * self.rate_hz)) + 1
         extra = ["bridge.held", "bridge.latency_us", "bridge.flags"]
-        log = TrajectoryLog(self.out / "trajectory.csv", plant.columns() + extra)
+        writer = outputs.RunWriter(self.out, outputs.DEVICE).open()
+        try:
+            log = TrajectoryLog(writer.file(outputs.TRAJECTORY), plant.columns() + extra)
+        except BaseException:
+            writer.discard()
+            self.end.close()
+            raise
         s = self.scenario
         metrics = StreamMetrics(plant.q_names, plant.qdot_names, len(s.targets), s.dt)
         lay = self.layout
@@ -260,6 +268,7 @@ class Device:
         problem = real_time_process(self.realtime)  # after the log's writer thread started
         if problem:
             self.say(f"warning: {problem}")
+        failure: BaseException | None = None
         try:
             self.connect()
             ticker = Ticker(self.rate_hz)
@@ -307,10 +316,13 @@ class Device:
             self._drain(time.perf_counter() + self.timeout)
             self.end.bye(self.session, plant.k, self._stamp(plant.k) if plant.k else 0)
             self.elapsed = time.perf_counter() - start
+        except BaseException as exc:
+            failure = exc
+            raise
         finally:
             self.end.close()
             timing = self.timing()
-            finalize_run(self.out, log, metrics.result(), timing, dump_config(s.config))
+            finish_session(writer, log, metrics.result(), timing, dump_config(s.config), failure)
         return timing
 
     def _add_metrics(self, metrics: StreamMetrics, row: np.ndarray) -> None:

@@ -1,18 +1,19 @@
-"""Streaming run logs: trajectory.csv in chunks from a writer thread, final files in one place.
+"""Streaming run logs: a trajectory written in chunks from a writer thread, in bounded memory.
 
 The control loop hands each row to :class:`TrajectoryLog.append`, which formats it
 (``repr`` of each value, the shortest text that reads back to the same float) after the
 tick's answer has gone out; every ``chunk_rows`` rows the text goes through a bounded
-queue to a writer thread that appends it to ``DIR/trajectory.csv.partial`` and flushes,
-so a killed process leaves every chunk written so far. The writer holds the interpreter
-lock only to pick up a chunk (the write itself releases it), so it never keeps the loop
-waiting. :func:`finalize_run` renames the file to ``trajectory.csv`` and writes
-``metrics.json``, ``timing.json`` and ``config.yaml`` through :mod:`pinfollow.files.atomic`
-(each file whole or not at all); it is the one place where a run folder is completed.
+queue to a writer thread that appends it to ``<path>.partial`` and flushes, so a killed
+process leaves every chunk written so far. The writer holds the interpreter lock only to
+pick up a chunk (the write itself releases it), so it never keeps the loop waiting.
+:meth:`TrajectoryLog.close` renames the file to its name. Serve and the device log into
+the staging folder of their run folder (:class:`pinfollow.sim.outputs.RunWriter`), which
+names the files and completes the folder.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import queue
 import threading
@@ -21,7 +22,8 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from ..files.atomic import write_json, write_text
+from ..errors import OutputError
+from ..sim.outputs import RunWriter
 from .timing import background_thread
 
 #: Rows per chunk handed to the writer thread.
@@ -49,10 +51,13 @@ class TrajectoryLog:
         self.path = Path(path)
         self.partial = self.path.with_name(self.path.name + PARTIAL_SUFFIX)
         self.columns = list(columns)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._fh: TextIO = self.partial.open("w", encoding="utf-8", newline="")
-        self._fh.write(",".join(self.columns) + "\n")
-        self._fh.flush()
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._fh: TextIO = self.partial.open("w", encoding="utf-8", newline="")
+            self._fh.write(",".join(self.columns) + "\n")
+            self._fh.flush()
+        except OSError as exc:
+            raise OutputError(f"cannot be written: {exc.strerror or exc}", self.path) from None
         self._chunk_rows = int(chunk_rows)
         self._lines: list[str] = []
         self.rows = 0
@@ -71,7 +76,8 @@ class TrajectoryLog:
 
     def _hand_over(self) -> None:
         if self._error is not None:
-            raise OSError(f"{self.partial}: writing the log failed: {self._error}") from self._error
+            self._lines = []  # nothing more can be written: the memory stays bounded
+            raise self._output_error() from self._error
         if self._lines:
             self._lines.append("")  # the last line's newline
             self._queue.put("\n".join(self._lines))
@@ -83,44 +89,79 @@ class TrajectoryLog:
             text = self._queue.get()
             if text is None:
                 return
+            if self._error is not None:
+                continue  # keep draining: the loop must never wait on a full queue
             try:
                 self._fh.write(text)
                 self._fh.flush()
             except BaseException as exc:  # reported to the loop at its next hand-over
                 self._error = exc
-                return
 
     def close(self) -> Path:
         """Write what is left, stop the writer and rename the file into place."""
         if self._closed:
             return self.path
         self._closed = True
-        self._hand_over()
+        if self._error is None and self._lines:
+            self._lines.append("")
+            self._queue.put("\n".join(self._lines))
+        self._lines = []
         self._queue.put(None)
         self._thread.join()
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
-        self._fh.close()
+        try:
+            if self._error is None:
+                self._fh.flush()
+                os.fsync(self._fh.fileno())
+        except OSError as exc:
+            self._error = exc
+        finally:
+            try:
+                self._fh.close()
+            except OSError as exc:
+                self._error = self._error or exc
         if self._error is not None:
-            raise OSError(f"{self.partial}: writing the log failed: {self._error}")
-        os.replace(self.partial, self.path)
+            raise self._output_error()
+        try:
+            os.replace(self.partial, self.path)
+        except OSError as exc:
+            raise OutputError(f"cannot be written: {exc.strerror or exc}", self.path) from None
         return self.path
 
+    def _output_error(self) -> OutputError:
+        """The writer's error as an :class:`OutputError` naming the file (the rows so far stay)."""
+        err = self._error
+        why = (err.strerror or str(err)) if isinstance(err, OSError) else f"{err!r}"
+        return OutputError(f"cannot be written: {why}", self.path)
 
-def finalize_run(
-    out: Path,
+
+def finish_session(
+    writer: RunWriter,
     log: TrajectoryLog,
     metrics: dict[str, Any],
     timing: dict[str, Any],
     config_text: str,
-) -> list[Path]:
-    """Complete a run folder: trajectory.csv, metrics.json, timing.json, config.yaml.
+    failure: BaseException | None = None,
+) -> Path | None:
+    """Complete a session's run folder: trajectory.csv, metrics.json, timing.json, config.yaml.
 
-    Returns:
-        The files written.
+    The rows were streamed into the staging folder as the session went (a killed process
+    leaves them there, marked). See :meth:`pinfollow.sim.outputs.RunWriter.finish`: a
+    session that ended normally is put in place of ``--out``; one that ended by
+    ``failure``, or whose files could not all be written, keeps what was written, marked;
+    one that failed before any row was logged (the device never connected) leaves
+    ``--out`` as it was.
     """
-    written = [log.close()]
-    written.append(write_json(out / "metrics.json", metrics))
-    written.append(write_json(out / "timing.json", timing))
-    written.append(write_text(out / "config.yaml", config_text))
-    return written
+    if failure is not None and log.rows == 0:
+        with contextlib.suppress(OutputError):
+            log.close()
+        writer.discard()
+        return None
+    return writer.finish(
+        [
+            log.close,
+            lambda: writer.write_metrics(metrics),
+            lambda: writer.write_timing(timing),
+            lambda: writer.write_config(config_text),
+        ],
+        failure,
+    )

@@ -36,12 +36,13 @@ import pinocchio as pin
 
 from ..config import dump_config
 from ..errors import MeasurementError, PinfollowError
+from ..sim import outputs
 from ..sim.scenario import Scenario
 from ..sim.trajectory import coordinate_names
 from . import protocol as p
 from .config import Controller, check_rate, controller_of, layout_of, load_bridge_scenario
 from .defaults import DEFAULT_WATCHDOG
-from .log import TrajectoryLog, finalize_run
+from .log import TrajectoryLog, finish_session
 from .metrics import StreamMetrics
 from .timing import LatencyHistogram, RateMeter, peak_rss_mb, real_time_process
 from .transport import Peer, ServeEnd
@@ -117,7 +118,8 @@ class Server:
         config: The YAML config.
         overrides: ``KEY=VALUE`` overrides.
         make_end: Builds serve's end of the transport: ``make_end(layout)``.
-        out: Output folder.
+        out: Output folder: a run folder (:class:`pinfollow.sim.outputs.RunWriter`),
+            checked before anything starts.
         watchdog: Silence after which the link is lost [s].
         duration: Stop after this long [s] (``None``: until SIGTERM/Ctrl-C).
         view: Show the connection in the MeshCat viewer.
@@ -148,10 +150,10 @@ class Server:
             )
         self.config_path = Path(config)
         self.overrides = list(overrides)
+        self.out = outputs.check_out(out)
         self.scenario = load_bridge_scenario(config, overrides)
         self._by_rate: dict[float, Scenario] = {1.0 / self.scenario.dt: self.scenario}
         self.layout = layout_of(self.scenario)
-        self.out = Path(out)
         self.watchdog = float(watchdog)
         self.duration = duration
         self.view = view
@@ -172,7 +174,13 @@ class Server:
         self._warm_up(self.scenario)
         self._make_end = make_end
         self.end: ServeEnd = make_end(self.layout)
-        self._log, self._metrics = self._open_log()
+        self._writer = outputs.RunWriter(self.out, outputs.SERVE).open()
+        try:
+            self._log, self._metrics = self._open_log()
+        except BaseException:
+            self._writer.discard()
+            self.end.close()
+            raise
         self._pending: np.ndarray | None = None  # the last row, waiting for the next q
         self._pending_meta: tuple[float, np.ndarray, bool] | None = None  # (t, q, gap_before)
         self._viewer: Any = None
@@ -220,7 +228,7 @@ class Server:
             singular_threshold=guard["singular_threshold"] if self._sig else None,
             stall_window=guard["stall_window"],
         )
-        return TrajectoryLog(self.out / "trajectory.csv", cols), metrics
+        return TrajectoryLog(self._writer.file(outputs.TRAJECTORY), cols), metrics
 
     def scenario_at(self, rate_hz: float) -> Scenario:
         """The config at ``rate_hz`` (built once per rate)."""
@@ -265,8 +273,10 @@ class Server:
                     if got is not None:
                         self._handle(got[0], got[1], t_rx)
                     self._watch(t_rx)
-            finally:
-                self._shutdown()
+            except BaseException as exc:
+                self._shutdown(failure=exc)
+                raise
+            self._shutdown()
         return self.timing()
 
     def _watch(self, now: float) -> None:
@@ -479,6 +489,13 @@ class Server:
         t_session = (h.stamp_ns - s.first_stamp) * 1e-9
         t_log = s.time_offset + t_session
         gap = s.prev is None
+        logged = self._pending is not None or self._log.rows > 0
+        if logged and not t_log > self._last_t:
+            # the device's clock went back (or stood still): the log's time goes on from
+            # its last row, one tick later, and the rows on both sides are not one step
+            s.time_offset += self._last_t + dt0 - t_log
+            t_log = self._last_t + dt0
+            gap = True
         self._flush_pending(None if gap else (q, xdot, t_log))
         s.prev = (h.stamp_ns, q.copy(), x.copy())
         x_d = s.scenario.target_at(t_session)
@@ -547,15 +564,23 @@ class Server:
             finally:
                 self._viewer = None
 
-    def _shutdown(self) -> None:
+    def _shutdown(self, failure: BaseException | None = None) -> None:
         s = self.session
-        if s is not None:
-            if not s.idle:
-                self.end.bye(s.peer, s.id, max(s.last_seq, 0), 0)
-            self._end_segment(s)
-        self.end.close()
-        metrics = self._metrics.result()
-        finalize_run(self.out, self._log, metrics, self.timing(), dump_config(self.scenario.config))
+        try:
+            if s is not None:
+                if not s.idle:
+                    self.end.bye(s.peer, s.id, max(s.last_seq, 0), 0)
+                self._end_segment(s)
+        finally:
+            self.end.close()
+            finish_session(
+                self._writer,
+                self._log,
+                self._metrics.result(),
+                self.timing(),
+                dump_config(self.scenario.config),
+                failure,
+            )
 
     def timing(self) -> dict[str, Any]:
         """timing.json of serve (see docs/bridge.md)."""
