@@ -37,15 +37,19 @@ This module depends on NumPy (and numba) only: its callers hand it plain arrays.
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import math
 import os
 import threading
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
 import numpy as np
+
+from ..errors import PinfollowWarning
 
 #: numba is installed and ``PINFOLLOW_NO_JIT`` is not set: the kernels can be compiled.
 #: (Found without importing numba, which only :func:`enabled` does.)
@@ -133,11 +137,72 @@ def load() -> bool:
         except RuntimeError:  # "cannot cache function ...: no locator available"
             compiled = {name: numba.njit(cache=False)(fn) for name, fn in _PLAIN.items()}
             _how = f"compiled (numba {numba.__version__}, no writable cache: compiled in memory)"
+        else:
+            problem = cache_problem(compiled)
+            if problem is not None:  # it would raise mid-run: the plain path, said once
+                _loaded = False
+                _how = f"plain NumPy (numba's cache cannot be used: {problem})"
+                warnings.warn(
+                    f"numba's cache cannot be used ({problem}); the plain path runs (the same "
+                    "results to rounding, slower); remove the cache folder to compile again",
+                    PinfollowWarning,
+                    stacklevel=3,
+                )
+                return False
         # the kernels call each other through this module's globals: numba resolves them
         # when it compiles a caller, so every name must be a compiled kernel by then
         globals().update(compiled)
         _loaded = True
         return True
+
+
+#: Bytes written to a numba cache folder to check it has room for a compiled kernel.
+_CACHE_PROBE_BYTES = 256 << 10
+
+
+def cache_problem(compiled: Mapping[str, Any]) -> str | None:
+    """Why numba's on-disk cache of the kernels cannot be used, or ``None`` when it can.
+
+    numba reads a kernel's cache on its first call and writes it after a compile; a
+    corrupted index or data file (``UnpicklingError``), an empty one (``EOFError``) or a
+    full disk (``OSError`` 28) would raise then, in the middle of a run. So every index
+    and the data files it names are read here, and the cache folder must take a
+    :data:`_CACHE_PROBE_BYTES` file.
+
+    Args:
+        compiled: numba dispatchers made with ``cache=True``.
+    """
+    folders: set[str] = set()
+    for name, dispatcher in compiled.items():
+        cache: Any = getattr(dispatcher, "_cache", None)
+        cache_file: Any = getattr(cache, "_cache_file", None)
+        if cache is None or cache_file is None:
+            continue
+        folders.add(str(cache.cache_path))
+        try:
+            entries = cache_file._load_index()
+            for data_name in entries.values():
+                if os.path.exists(cache_file._data_path(data_name)):
+                    cache_file._load_data(data_name)
+        except Exception as exc:  # noqa: BLE001 - any failure to read it means: do not use it
+            return (
+                f"{name}'s cache in {cache.cache_path} is unreadable: {type(exc).__name__}: {exc}"
+            )
+    for folder in sorted(folders):
+        while not os.path.isdir(folder) and os.path.dirname(folder) != folder:
+            folder = os.path.dirname(folder)  # made on the first save: its parent takes it
+        probe = os.path.join(folder, f".pinfollow-probe-{os.getpid()}")
+        try:
+            with open(probe, "wb") as fh:
+                fh.write(b"\0" * _CACHE_PROBE_BYTES)
+                fh.flush()
+                os.fsync(fh.fileno())
+        except OSError as exc:
+            return f"{folder} cannot be written: {exc.strerror or exc}"
+        finally:
+            with contextlib.suppress(OSError):
+                os.unlink(probe)
+    return None
 
 
 def status() -> str:

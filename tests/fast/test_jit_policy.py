@@ -9,6 +9,7 @@ Each case runs in a fresh interpreter (what is imported is a property of a proce
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -157,3 +158,80 @@ def test_no_writable_numba_cache_compiles_in_memory_without_an_error(tmp_path):
     assert got["compiled"] and got["value"] == pytest.approx(1.0, abs=1e-12)
     assert "no writable cache" in got["status"]
     assert got["rc"] == 0
+
+
+def _cache_env(tmp_path: Path, cache: Path) -> dict:
+    env = os.environ.copy()
+    env.pop("PINFOLLOW_NO_JIT", None)
+    env["NUMBA_CACHE_DIR"] = str(cache)
+    return env
+
+
+INDEX_PATHS = """
+    import json
+    from pinfollow.fast import kernels
+    import numba
+    paths = [numba.njit(cache=True)(fn)._cache._cache_file._index_path
+             for fn in kernels._PLAIN.values()]
+    print(json.dumps({"paths": paths}))
+"""
+
+#: A compiled run through the Python API and one through the command line.
+RUN_COMPILED = """
+    import json, warnings
+    import pinfollow as pf
+    from pinfollow.fast import kernels
+    from pinfollow.cli import main
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        traj = pf.simulate(pf.load_config("paper_3link", ["simulation.duration=0.05"]))
+    rc = main(["run", "paper_3link", "--jit", "--no-plot", "--out", "out",
+               "--set", "simulation.duration=0.05"])
+    print(json.dumps({"rows": len(traj), "status": kernels.status(), "rc": rc,
+                      "warnings": [str(w.message) for w in caught]}))
+"""
+
+
+@pytest.mark.parametrize("damage", ["garbage", "empty"])
+def test_a_damaged_numba_cache_falls_back_to_the_plain_path_with_one_warning(tmp_path, damage):
+    """Before: ``UnpicklingError`` / ``EOFError`` from numba in the middle of a run."""
+    pytest.importorskip("numba")
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    env = _cache_env(tmp_path, cache)
+    paths = [Path(p) for p in run_python(INDEX_PATHS, tmp_path, env)["paths"]]
+    for path in paths:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(b"\x80\x04not a pickle at all" if damage == "garbage" else b"")
+    got = run_python(RUN_COMPILED, tmp_path, env)
+    assert got["rows"] == 6 and got["rc"] == 0
+    assert got["status"].startswith("plain NumPy (numba's cache cannot be used")
+    shown = [w for w in got["warnings"] if "numba's cache cannot be used" in w]
+    assert len(shown) == 1 and str(paths[0].parent) in shown[0], got["warnings"]
+    # the plain path's run is the plain run of `pinfollow run` (bit for bit)
+    plain = tmp_path / "plain"
+    subprocess.run(
+        [sys.executable, "-m", "pinfollow", "run", "paper_3link", "--no-plot", "--out", str(plain),
+         "--set", "simulation.duration=0.05"],
+        cwd=tmp_path, env=env, check=True, capture_output=True, timeout=300,
+    )  # fmt: skip
+    assert (tmp_path / "out" / "trajectory.csv").read_bytes() == (
+        plain / "trajectory.csv"
+    ).read_bytes()
+
+
+def test_a_full_numba_cache_disk_falls_back_to_the_plain_path_with_one_warning(
+    small_disk, tmp_path
+):
+    """Before: ``OSError: [Errno 28] No space left on device`` when numba saved a kernel."""
+    pytest.importorskip("numba")
+    cache = small_disk / "cache"
+    cache.mkdir()
+    with contextlib.suppress(OSError), open(small_disk / "filler", "wb") as fh:  # fill the disk
+        while True:
+            fh.write(b"\0" * 4096)
+            fh.flush()
+    got = run_python(RUN_COMPILED, tmp_path, _cache_env(tmp_path, cache))
+    assert got["rows"] == 6 and got["rc"] == 0
+    assert "cannot be written: No space left on device" in got["status"]
+    assert len([w for w in got["warnings"] if "numba's cache cannot be used" in w]) == 1
