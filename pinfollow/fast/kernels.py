@@ -195,8 +195,7 @@ def cache_problem(compiled: Mapping[str, Any]) -> str | None:
         try:
             with open(probe, "wb") as fh:
                 fh.write(b"\0" * _CACHE_PROBE_BYTES)
-                fh.flush()
-                os.fsync(fh.fileno())
+                fh.flush()  # no fsync: the space is reserved at write (ENOSPC), and cheap
         except OSError as exc:
             return f"{folder} cannot be written: {exc.strerror or exc}"
         finally:
