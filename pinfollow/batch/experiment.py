@@ -42,6 +42,7 @@ from ..errors import ConfigError, PinfollowError
 from ..files.atomic import atomic_open
 from ..followers.registry import FOLLOWERS
 from ..models.bundled import resolve_config
+from ..sim import outputs
 from .executors import DEFAULT_CLUSTER_TIMEOUT
 from .sweep import read_config_source, run_points
 
@@ -181,6 +182,7 @@ def run_experiment(
     overrides: Mapping[str, Any] | None = None,
     progress: bool | Any = True,
     carry_inputs: bool | None = None,
+    keep_trajectories: bool = False,
 ) -> ExperimentResult:
     """Run the protocol for every condition and participant (fig. 5).
 
@@ -204,6 +206,8 @@ def run_experiment(
         progress: Progress bar on stderr (or a stream, or ``False``).
         carry_inputs: Tasks carry the bytes of the files they read (default: with
             ``scheduler`` only; ``True`` for an ``executor`` whose workers run elsewhere).
+        keep_trajectories: Also write each run's ``trajectory.csv`` (``OUT/runs/<id>/``:
+            ``pinfollow view`` replays it; without, ``pinfollow rerun`` rebuilds it).
     """
     start = time.perf_counter()
     cfg, base = read_config_source(config, base_dir)
@@ -243,6 +247,7 @@ def run_experiment(
         progress=progress,
         columns=["follower.type", "leader.assumes"],
         carry_inputs=carry_inputs,
+        keep_trajectories=keep_trajectories,
     )
     if result.failed:
         first = result.failed[0]
@@ -255,9 +260,9 @@ def run_experiment(
     res.seconds = time.perf_counter() - start
     if out is not None:
         out = Path(out)
-        write_table(out / "metrics.csv", rows)
-        write_table(out / "percent_of_hc.csv", res.percent)
-        plot_fig5(res, out / "fig5.png")
+        write_table(out / outputs.EXPERIMENT_METRICS, rows)
+        write_table(out / outputs.PERCENT_OF_HC, res.percent)
+        plot_fig5(res, out / outputs.FIG5)
     return res
 
 

@@ -93,3 +93,13 @@ def config_path(arg: str | None) -> Path:
 def where(args: argparse.Namespace) -> str:
     """Where the runs of a batch command went: ``with 2 job(s)`` or ``on tcp://...``."""
     return f"on {args.scheduler}" if args.scheduler else f"with {args.jobs} job(s)"
+
+
+def add_keep_trajectories(p: argparse.ArgumentParser) -> None:
+    """``--keep-trajectories`` of ``sweep`` and ``experiment``: each run's trajectory.csv."""
+    p.add_argument(
+        "--keep-trajectories",
+        action="store_true",
+        help="also write each run's trajectory.csv (OUT/runs/<id>/: pinfollow view replays "
+        "it; without, pinfollow rerun OUT/runs/<id> rebuilds it)",
+    )

@@ -5,7 +5,15 @@ from __future__ import annotations
 import argparse
 
 from ..batch.options import add_scheduler_options
-from .common import add_debug, add_jobs, add_overrides, jobs_of, parse_pairs, where
+from .common import (
+    add_debug,
+    add_jobs,
+    add_keep_trajectories,
+    add_overrides,
+    jobs_of,
+    parse_pairs,
+    where,
+)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -20,6 +28,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_jobs(exp)
     add_scheduler_options(exp)
     exp.add_argument("--out", required=True, help="output folder")
+    add_keep_trajectories(exp)
     exp.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_debug(exp)
     exp.set_defaults(handler=cmd_experiment)
@@ -40,6 +49,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         out=args.out,
         overrides=parse_pairs(args.overrides, "--set"),
         progress=not args.no_progress,
+        keep_trajectories=args.keep_trajectories,
     )
     print(
         f"{len(res.rows)} runs ({len(res.participants)} participants, seed {args.seed}) "

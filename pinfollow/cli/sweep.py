@@ -7,7 +7,16 @@ import sys
 from pathlib import Path
 
 from ..batch.options import add_scheduler_options
-from .common import add_debug, add_jobs, add_overrides, jobs_of, parse_pairs, where
+from ..sim import outputs
+from .common import (
+    add_debug,
+    add_jobs,
+    add_keep_trajectories,
+    add_overrides,
+    jobs_of,
+    parse_pairs,
+    where,
+)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -33,6 +42,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_jobs(sweep)
     add_scheduler_options(sweep)
     sweep.add_argument("--out", required=True, help="output folder (results.csv, runs/)")
+    add_keep_trajectories(sweep)
     sweep.add_argument("--metric", help="metric of the plot (default: distance_error)")
     sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_debug(sweep)
@@ -56,14 +66,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         reference=reference,
         fixed=parse_pairs(args.overrides, "--set"),
         progress=not args.no_progress,
+        keep_trajectories=args.keep_trajectories,
     )
     metric = args.metric or ("joint_error" if reference else "distance_error")
-    plot = plot_sweep(result, Path(args.out) / "sweep.png", metric)
+    plot = plot_sweep(result, Path(args.out) / outputs.SWEEP_PLOT, metric)
     print(
         f"{len(result.rows)} runs ({result.ran} run now, {result.skipped} already done, "
         f"{len(result.failed)} failed) in {result.seconds:.1f} s {where(args)}"
     )
-    print(f"wrote {args.out}/results.csv" + (f", {plot.name}" if plot else ""))
+    print(f"wrote {args.out}/{outputs.RESULTS}" + (f", {plot.name}" if plot else ""))
     for row in result.failed:
         print(f"  failed {row['run']}: {row['error']}", file=sys.stderr)
     return 1 if result.failed else 0

@@ -184,9 +184,7 @@ def test_every_output_of_a_sweep_on_a_full_disk_is_a_clear_error_and_no_temporar
                 fh.write(b"\0" * 4096)
         except OSError:
             pass
-    with pytest.raises(
-        OutputError, match=r"runs/\w+/overrides\.json: cannot be written: No space left"
-    ):
+    with pytest.raises(OutputError, match=r"--out .*runs/\w+: .*No space left on device"):
         run_sweep(CONFIGS / "paper_1d.yaml", grid, fixed=fixed, out=small_disk / "s",
                   progress=False)  # fmt: skip
     with pytest.raises(OutputError, match=r"sweep\.png: cannot be written"):

@@ -3,10 +3,11 @@
 A run is named by :func:`~pinfollow.batch.sweep.identity.run_id`, a hash of its config, its
 overrides, the bytes of every file it reads and the code that computes it. Each run is a
 self-contained :class:`RunSpec` (its config and, when it travels, its files' bytes) and
-returns its results by value (:class:`RunOutput`); this process writes every file:
-``OUT/runs/<id>/metrics.json`` (last, so a record is whole or absent), ``overrides.json``
-and, when asked, ``trajectory.csv``, as each run finishes, so a rerun skips what is done
-even after the command was killed. Runs go to any :class:`concurrent.futures.Executor`,
+returns its results by value (:class:`RunOutput`); this process writes every file, as each
+run finishes, into ``OUT/runs/<id>/`` (a run folder, :data:`pinfollow.sim.outputs.BATCH_RUN`,
+put in place whole): ``config.yaml``, ``overrides.json``, ``metrics.json`` and, when asked,
+``trajectory.csv``; so the same command skips what is done even after it was killed, and
+``pinfollow rerun OUT/runs/<id>`` runs one again. Runs go to any :class:`concurrent.futures.Executor`,
 by default the one of ``jobs`` / ``scheduler`` (:func:`pinfollow.batch.executors.make_executor`).
 
 Ctrl-C (and SIGTERM, see :mod:`pinfollow.batch.signals`) cancels what is queued, stops the
@@ -18,7 +19,6 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import functools
-import json
 import os
 import sys
 import time
@@ -28,8 +28,10 @@ from pathlib import Path
 from typing import Any
 
 from ...errors import ConfigError, PinfollowError
-from ...files.atomic import write_text
+from ...files.runfolder import incomplete_reason, sweep_stale_in
 from ...models.bundled import resolve_config
+from ...sim import outputs
+from ...sim.outputs import RESULTS, RUNS
 from ..executors import DEFAULT_CLUSTER_TIMEOUT, make_executor
 from ..runinputs import InputReader, RunConfig, find_inputs
 from .grid import Grid, expand_grid, parse_grid
@@ -65,10 +67,14 @@ class RunOutput:
     Attributes:
         metrics: The paper's metrics, plus the reference errors when a reference is given.
         trajectory: The trajectory, when the spec asked for it.
+        config: The resolved config's YAML text (``config.yaml`` of the run, which
+            ``pinfollow rerun`` runs again), when the run read the client's own files;
+            ``None`` when its inputs travelled (their paths there are the worker's).
     """
 
     metrics: dict[str, float]
     trajectory: Any = None
+    config: str | None = None
 
 
 def run_one(spec: RunSpec) -> RunOutput:
@@ -79,7 +85,7 @@ def run_one(spec: RunSpec) -> RunOutput:
         InputChangedError: A file the run reads changed since it was named.
         PinfollowError: The run failed (recorded by the caller as a failed row).
     """
-    from ...config import build_scenario
+    from ...config import build_scenario, dump_config
     from ...sim.loop import simulate
 
     if spec.environment is not None:
@@ -90,7 +96,12 @@ def run_one(spec: RunSpec) -> RunOutput:
     metrics = traj.metrics()
     if spec.reference is not None:
         metrics.update(reference_errors(traj, spec.reference, scenario))
-    return RunOutput(metrics, traj if spec.keep_trajectory else None)
+    own_files = spec.run.inputs.data is None
+    return RunOutput(
+        metrics,
+        traj if spec.keep_trajectory else None,
+        dump_config(scenario.config) if own_files else None,
+    )
 
 
 def warm_up(spec: RunSpec) -> None:
@@ -301,6 +312,8 @@ def run_points(
         ref_inputs = reader.inputs(find_inputs(ref_cfg, base, file, reader.modules)).digests()
         ref_key = {"overrides": dict(reference), "inputs": ref_inputs}
     out_dir = Path(out) if out is not None else None
+    if out_dir is not None:
+        sweep_stale_in(out_dir / RUNS)  # staging folders of killed sweeps, once for all runs
     result = SweepResult(grid={})
     start = time.perf_counter()
     bar = None
@@ -317,15 +330,15 @@ def run_points(
             rows[job.index] = {**rows[job.index], "status": "error", "error": _reason(outcome)}
         else:
             if job.run_dir is not None:
-                _record(job.run_dir, job.point, outcome)
+                _record(job.run_dir, job.point, outcome, job.spec.run)
             rows[job.index] = {**rows[job.index], **outcome.metrics}
         finished[job.index] = True
         result.ran += 1
         if bar:
             bar.update(failed=rows[job.index]["status"] == "error")
 
+    todo: list[_Job] = []
     try:
-        todo: list[_Job] = []
         for i, point in enumerate(points):
             try:
                 cfg_point = apply_overrides(cfg, point, file=file)
@@ -337,7 +350,7 @@ def run_points(
             refs = find_inputs(cfg_point, base, file, reader.modules)
             run = RunConfig(cfg_point, base, reader.inputs(refs))
             rid = run_id(cfg, {"point": point, "reference": ref_key}, run.inputs.digests(), env)
-            run_dir = out_dir / "runs" / rid if out_dir is not None else None
+            run_dir = out_dir / RUNS / rid if out_dir is not None else None
             rows[i] = {"run": rid, "status": "done", **point}
             done = _read_done(run_dir)
             if done is not None:
@@ -361,22 +374,32 @@ def run_points(
             ) as own:
                 _submit_all(own, todo, finish)
     except KeyboardInterrupt:
+        for job in todo:  # a record put in place just before the interrupt is a finished run
+            done = None if finished[job.index] else _read_done(job.run_dir)
+            if done is not None:
+                rows[job.index] = {**rows[job.index], **done}
+                finished[job.index] = True
         done_rows = [r for r, f in zip(rows, finished, strict=True) if f]
-        where = ""
         if out_dir is not None:
-            write_results(out_dir / "results.csv", done_rows, keys)
-            where = f"; {out_dir / 'results.csv'} lists them"
-        print(
-            f"interrupted: {len(done_rows)} of {len(points)} runs finished "
-            f"({result.ran} run now, {result.skipped} already done){where}; the same "
-            f"command runs the other {len(points) - len(done_rows)}",
-            file=sys.stderr,
-        )
+            write_results(out_dir / RESULTS, done_rows, keys)
+            print(
+                f"interrupted: {len(done_rows)} of {len(points)} runs finished "
+                f"({result.ran} run now, {result.skipped} already done); "
+                f"{out_dir / RESULTS} lists them; the same command runs the other "
+                f"{len(points) - len(done_rows)}",
+                file=sys.stderr,
+            )
+        elif progress:  # nothing was kept (no folder): nothing resumes; a caller says more
+            print(
+                f"interrupted: {len(done_rows)} of {len(points)} runs finished; without an "
+                "output folder none of them was kept",
+                file=sys.stderr,
+            )
         raise
     result.rows = rows
     result.seconds = time.perf_counter() - start
     if out_dir is not None:
-        write_results(out_dir / "results.csv", result.rows, keys)
+        write_results(out_dir / RESULTS, result.rows, keys)
     return result
 
 
@@ -410,22 +433,39 @@ def _reason(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text}"
 
 
-def _record(run_dir: Path, point: Mapping[str, Any], output: RunOutput) -> None:
-    """Write a finished run's files; ``metrics.json`` last (it marks the run as done)."""
-    if output.trajectory is not None:
-        output.trajectory.write_csv(run_dir / "trajectory.csv")
-    write_text(run_dir / "overrides.json", json.dumps(point, indent=2, default=str))
-    write_text(run_dir / "metrics.json", json.dumps(output.metrics, indent=2))
+def _record(run_dir: Path, point: Mapping[str, Any], output: RunOutput, run: RunConfig) -> None:
+    """Write a finished run's folder (:data:`pinfollow.sim.outputs.BATCH_RUN`), whole or not at all.
+
+    ``config.yaml`` (the resolved config: ``pinfollow rerun`` runs it again bit for bit),
+    ``overrides.json``, ``metrics.json`` and, with ``--keep-trajectories``,
+    ``trajectory.csv`` go into a staging folder renamed to ``run_dir`` once complete, so
+    a folder that holds ``metrics.json`` is a finished run.
+    """
+    config = output.config if output.config is not None else _resolved_config(run)
+    with outputs.RunWriter(run_dir, outputs.BATCH_RUN, sweep=False) as writer:
+        if output.trajectory is not None:
+            writer.write_trajectory(output.trajectory)
+        writer.write_overrides(point)
+        writer.write_config(config)
+        writer.write_metrics(output.metrics)
+
+
+def _resolved_config(run: RunConfig) -> str:
+    """``config.yaml`` of a run whose inputs travelled: resolved here, against this machine's files."""
+    from ...config import build_scenario, dump_config
+
+    return dump_config(build_scenario(run.config, base_dir=run.base_dir).config)
 
 
 def _read_done(run_dir: Path | None) -> dict[str, float] | None:
+    """The metrics of a finished run in ``run_dir``, or ``None`` (no run, or one to run again)."""
     if run_dir is None:
         return None
-    path = run_dir / "metrics.json"
-    if not path.is_file():
+    path = run_dir / outputs.METRICS
+    if not path.is_file() or incomplete_reason(run_dir) is not None:
         return None
     try:
-        done = json.loads(path.read_text())
-    except (OSError, ValueError):
+        done = outputs.read_metrics(path)
+    except PinfollowError:
         return None  # a damaged record is run again
-    return done if isinstance(done, dict) else None
+    return done
