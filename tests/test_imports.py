@@ -159,7 +159,9 @@ def test_the_cycle_finder_finds_a_cycle():
     [
         ("pinfollow.fast.kernels", set()),
         ("pinfollow.errors", set()),
-        ("pinfollow.files.atomic", {"pinfollow.errors"}),  # its failures are OutputErrors
+        # its failures are OutputErrors; its JSON is strict JSON (NumPy and the stdlib only)
+        ("pinfollow.files.atomic", {"pinfollow.errors", "pinfollow.files.strictjson"}),
+        ("pinfollow.files.strictjson", set()),
     ],
 )
 def test_the_lowest_modules_import_nothing_of_the_package(name, allowed):

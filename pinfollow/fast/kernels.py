@@ -49,8 +49,6 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from ..errors import PinfollowWarning
-
 #: numba is installed and ``PINFOLLOW_NO_JIT`` is not set: the kernels can be compiled.
 #: (Found without importing numba, which only :func:`enabled` does.)
 AVAILABLE = not os.environ.get("PINFOLLOW_NO_JIT") and importlib.util.find_spec("numba") is not None
@@ -145,7 +143,7 @@ def load() -> bool:
                 warnings.warn(
                     f"numba's cache cannot be used ({problem}); the plain path runs (the same "
                     "results to rounding, slower); remove the cache folder to compile again",
-                    PinfollowWarning,
+                    RuntimeWarning,  # this module imports nothing of the package
                     stacklevel=3,
                 )
                 return False
