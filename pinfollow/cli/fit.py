@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
+from typing import Any
 
 from ..batch.options import add_scheduler_options
 from ..errors import ConfigError
@@ -79,11 +81,31 @@ def cmd_fit(args: argparse.Namespace) -> int:
             "pinfollow fit needs scipy (its optimisers): pip install 'pinfollow[fit]'"
         ) from None
     from ..fit.personalise import fit_person
+    from ..fit.recording import check_fit_out, check_recordings
     from ..fit.report import write_outputs
 
     jobs_of(args)
-    out = Path(args.out) if args.out else Path("runs") / f"fit_{Path(args.config).stem}"
-    result = fit_person(
+    stem = Path(args.config).name.removesuffix(".yaml")
+    out = Path(args.out) if args.out else Path("runs") / f"fit_{stem}"
+    check_recordings(args.run_dirs)
+    check_fit_out(out, args.run_dirs)  # before the fit: its results must have a place
+    try:
+        result = _fit(args, fit_person)
+    except KeyboardInterrupt:
+        print(
+            f"fit interrupted: nothing was written to {out}; a fit does not resume, the same "
+            "command starts it again from the beginning",
+            file=sys.stderr,
+        )
+        raise
+    written = write_outputs(result, out)
+    _print_result(args, result, written)
+    return 0
+
+
+def _fit(args: argparse.Namespace, fit_person: Any) -> Any:
+    """Run :func:`pinfollow.fit.personalise.fit_person` with the command's options."""
+    return fit_person(
         args.config,
         args.run_dirs,
         jobs=args.jobs,
@@ -102,7 +124,10 @@ def cmd_fit(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         cluster_timeout=args.cluster_timeout,
     )
-    written = write_outputs(result, out)
+
+
+def _print_result(args: argparse.Namespace, result: Any, written: list[Path]) -> None:
+    """The summary of a finished fit on stdout."""
     ident, tuning = result.identification, result.tuning
     print(
         f"{args.config}: fitted {len(result.recordings)} recording(s) in "
@@ -110,7 +135,6 @@ def cmd_fit(args: argparse.Namespace) -> int:
         + (f"on {args.scheduler}" if args.scheduler else f"with {args.jobs} job(s)")
     )
     print("participant (95 % interval):")
-    ci = {}
     from ..fit.report import report_dict
 
     ci = report_dict(result)["uncertainty"]["ci95"]
@@ -133,4 +157,3 @@ def cmd_fit(args: argparse.Namespace) -> int:
     for key in [*result.objective, "distance_error", "time_to_reach", "path_deviation"]:
         print(f"  {key:44s} {d[key]:10.4g} -> {p[key]:.4g}")
     print("wrote " + ", ".join(str(w) for w in written))
-    return 0

@@ -25,6 +25,7 @@ from ..batch.runinputs import pack
 from ..batch.sweep.execute import RunSpec
 from ..batch.sweep.execute import warm_up as warm_up_run
 from ..errors import ConfigError, PinfollowError, RecordingError, suggest
+from ..models.bundled import resolve_config
 from .executor import open_executor
 from .identify import (
     Base,
@@ -36,7 +37,7 @@ from .identify import (
     policy_data,
 )
 from .objective import DEFAULT_MARGIN, objective_value
-from .recording import Recording, read_run_folder
+from .recording import Recording, check_recordings, read_run_folder
 from .space import config_bounds, parse_param
 from .tasks import Simulation, simulate_run
 from .tune import Tuning, held_out_targets, tune, tuning_space
@@ -230,7 +231,7 @@ def fit_person(
     started = time.perf_counter()
     seconds: dict[str, float] = {}
     console = Console(progress)
-    config_path = Path(config)
+    config_path = resolve_config(config)  # a file, or a bundled config's name
     cfg = read_yaml(config_path)
     base_dir = str(config_path.resolve().parent)
     settings = _fit_settings(cfg, str(config_path))
@@ -255,6 +256,7 @@ def fit_person(
     if not run_dirs:
         raise RecordingError("no recording given: pass the run folders of one person (HC and PC)")
 
+    check_recordings(run_dirs)
     recordings = [read_run_folder(d, cfg, base_dir) for d in run_dirs]
     have = [r.condition for r in recordings]
     missing = [c for c in REQUIRED_CONDITIONS if c not in have]

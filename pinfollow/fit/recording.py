@@ -32,7 +32,7 @@ import copy
 import csv
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -41,7 +41,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..batch.experiment import CONDITIONS
-from ..errors import PinfollowError, RecordingError, suggest
+from ..errors import IncompleteRunError, OutputError, PinfollowError, RecordingError, suggest
+from ..sim import outputs
 
 #: Largest distance between a recorded ``x`` and the config model's forward kinematics [m].
 FK_TOLERANCE = 0.01
@@ -102,6 +103,53 @@ def _error(path: Path, problem: str) -> RecordingError:
     return RecordingError(f"{path}: {problem}")
 
 
+def _folder_of(path: str | os.PathLike[str]) -> Path:
+    """The run folder a recording argument names (a folder, or its ``trajectory.csv``)."""
+    p = Path(path)
+    if p.name == outputs.TRAJECTORY and p.is_file():
+        p = p.parent
+    return Path(os.path.realpath(p))
+
+
+def check_recordings(run_dirs: Sequence[str | os.PathLike[str]]) -> None:
+    """Refuse a recording given twice (by any path to it): it would count twice.
+
+    Raises:
+        RecordingError: Naming both arguments.
+    """
+    seen: dict[Path, str] = {}
+    for arg in run_dirs:
+        real = _folder_of(arg)
+        if real in seen:
+            raise RecordingError(
+                f"{os.fspath(arg)}: the same recording as {seen[real]} (both are {real}); "
+                "give each recording once"
+            )
+        seen[real] = os.fspath(arg)
+
+
+def check_fit_out(
+    out: str | os.PathLike[str], run_dirs: Sequence[str | os.PathLike[str]], key: str = "--out"
+) -> Path:
+    """Check, before the fit runs, that its results can be written at ``out``.
+
+    Raises:
+        OutputError: ``out`` is a recording or lies inside one (the fit's folder would
+            change a recording), or cannot be written (:func:`pinfollow.sim.outputs.check_out`).
+    """
+    real = Path(os.path.realpath(out))
+    for arg in run_dirs:
+        rec = _folder_of(arg)
+        if real == rec or rec in real.parents:
+            raise OutputError(
+                f"is {'the' if real == rec else 'inside the'} recording {os.fspath(arg)}; "
+                "the fit writes its results beside the recordings, never into one",
+                Path(out),
+                key,
+            )
+    return outputs.check_out(out, key, kind=outputs.FIT)
+
+
 def read_run_folder(
     folder: str | os.PathLike[str], config: Mapping[str, Any], base_dir: str | os.PathLike[str]
 ) -> Recording:
@@ -121,16 +169,26 @@ def read_run_folder(
     from ..errors import ConfigError
 
     folder = Path(folder)
-    if folder.is_file() and folder.name == "trajectory.csv":
+    if folder.is_file() and folder.name == outputs.TRAJECTORY:
         folder = folder.parent
     if not folder.is_dir():
         raise _error(
-            folder, "not a run folder (expected a folder with trajectory.csv and config.yaml)"
+            folder,
+            f"not a run folder (expected a folder with {outputs.TRAJECTORY} and {outputs.CONFIG})",
         )
-    csv_path, cfg_path = folder / "trajectory.csv", folder / "config.yaml"
+    try:
+        # the run-folder rule: a failed, killed or unfinished run (INCOMPLETE, metrics.json
+        # status "failed", a staging folder) is no recording
+        outputs.check_complete(folder)
+    except IncompleteRunError as exc:
+        raise RecordingError(f"{exc}; the fit reads complete runs only") from None
+    csv_path, cfg_path = folder / outputs.TRAJECTORY, folder / outputs.CONFIG
     for p in (csv_path, cfg_path):
         if not p.is_file():
-            raise _error(p, "missing: a recording is a folder with trajectory.csv and config.yaml")
+            raise _error(
+                p,
+                f"missing: a recording is a folder with {outputs.TRAJECTORY} and {outputs.CONFIG}",
+            )
     try:
         own = read_yaml(cfg_path)
     except ConfigError as exc:

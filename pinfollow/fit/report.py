@@ -20,12 +20,15 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..files.atomic import atomic_open, write_json, write_text
+from ..errors import OutputError
+from ..files.atomic import atomic_open
+from ..sim import outputs
 from .objective import CONSTRAINED, objective_value
 from .personalise import FitResult, absolute_paths
 from .tune import SELECTION_SHARE
@@ -48,6 +51,43 @@ def _finite(value: Any) -> Any:
     return value
 
 
+#: Largest ``1.96·σ`` of a log-scaled parameter whose interval is still written: beyond it
+#: the interval spans more than 10¹⁰⁰ times the value (or ``exp`` overflows), which says
+#: only that the recordings do not determine the parameter.
+MAX_LOG_HALF_WIDTH = 100 * math.log(10)
+
+
+def ci95(value: float, std: float, *, log: bool) -> tuple[list[float] | None, str | None]:
+    """The 95 % interval of a parameter from its standard error, or ``None`` and why.
+
+    Args:
+        value: The identified value.
+        std: Its standard error (of ``log(value)`` when ``log``) [the parameter's unit, or
+            none for ``log``].
+        log: The parameter is searched on a log scale: the interval is
+            ``value·exp(±1.96·std)``, else ``value ± 1.96·std``.
+
+    Returns:
+        ``([low, high], None)``, or ``(None, reason)`` when the data cannot determine the
+        interval (an infinite or NaN standard error, or one so large the bounds overflow).
+    """
+    half = 1.96 * float(std)
+    if not math.isfinite(half) or half < 0:
+        return None, f"not determined by the recordings (standard error {std!r})"
+    if log:
+        if half > MAX_LOG_HALF_WIDTH:
+            return None, (
+                f"not determined by the recordings: the standard error of log(value) is "
+                f"{std:.3g}, an interval wider than a factor 1e100 either way"
+            )
+        lo, hi = value * math.exp(-half), value * math.exp(half)
+    else:
+        lo, hi = value - half, value + half
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return None, f"not determined by the recordings (standard error {std:.3g})"
+    return [lo, hi], None
+
+
 def report_dict(result: FitResult) -> dict[str, Any]:
     """The content of ``report.json``."""
     ident, tuning = result.identification, result.tuning
@@ -61,18 +101,17 @@ def report_dict(result: FitResult) -> dict[str, Any]:
         "least_determined": ident.directions[: min(4, len(ident.directions))],
         "correlation": ident.correlation,
     }
+    undetermined: dict[str, str] = {}
+    uncertainty["ci95_undetermined"] = undetermined
     for p in ident.space.params:
         v = ident.values[p.key]
         if p.key == delay_key:
             uncertainty["ci95"][p.key] = list(ident.delay_interval)
         elif p.key in ident.std:
-            s = ident.std[p.key]
-            lo, hi = (
-                (v * math.exp(-1.96 * s), v * math.exp(1.96 * s))
-                if p.log
-                else (v - 1.96 * s, v + 1.96 * s)
-            )
-            uncertainty["ci95"][p.key] = [lo, hi]
+            interval, why = ci95(v, ident.std[p.key], log=p.log)
+            uncertainty["ci95"][p.key] = interval
+            if why is not None:
+                undetermined[p.key] = why
     at_bound = [
         p.key
         for p in ident.space.params
@@ -309,13 +348,31 @@ def plot_tradeoff(result: FitResult, path: Path) -> Path:
 
 
 def write_outputs(result: FitResult, out: str | os.PathLike[str]) -> list[Path]:
-    """Write personal.yaml, report.json, fit_trajectories.png and tradeoff.png into ``out``."""
+    """Write personal.yaml, report.json, fit_trajectories.png and tradeoff.png into ``out``.
+
+    ``out`` is a run folder (:class:`pinfollow.sim.outputs.RunWriter`): written in a staging
+    folder and put in place whole. ``personal.yaml`` (the result) comes first; should a
+    later file fail, what was written is kept, marked ``INCOMPLETE``, so a fit never loses
+    its result to its report. A plot that cannot be drawn is a warning, not a failure.
+
+    Returns:
+        The files written (in ``out``).
+    """
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    written = [
-        write_text(out / "personal.yaml", personal_yaml(result, out)),
-        write_json(out / "report.json", report_dict(result)),
-        plot_trajectories(result, out / "fit_trajectories.png"),
-        plot_tradeoff(result, out / "tradeoff.png"),
-    ]
-    return written
+    with outputs.RunWriter(out, outputs.FIT) as writer:
+        writer.write_text(outputs.PERSONAL, personal_yaml(result, out))
+        writer.write_json(outputs.REPORT, report_dict(result))
+        for name, plot in (
+            (outputs.FIT_TRAJECTORIES, plot_trajectories),
+            (outputs.TRADEOFF, plot_tradeoff),
+        ):
+            try:
+                plot(result, writer.file(name))
+            except OutputError:
+                raise
+            except Exception as exc:  # noqa: BLE001 - a figure is not the result
+                warnings.warn(
+                    f"{out / name}: not drawn ({type(exc).__name__}: {exc})", stacklevel=2
+                )
+        names = writer.written()
+    return [out / name for name in outputs.FIT.files if name in names]

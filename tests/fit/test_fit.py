@@ -452,3 +452,139 @@ def test_held_out_targets_in_a_small_3d_region() -> None:
         a = held_out_targets(rec, 2, seed)
         assert a.shape == (2, 3)
         assert np.min(np.linalg.norm(a[:, None] - rec[None], axis=2)) >= sep
+
+
+# -- the run-folder rules for recordings and --out (issue 19, item 9) ---------------------
+
+
+def _fit_args(fit_dir: Path, *recordings: Path | str, out: Path | None = None) -> list[str]:
+    args = ["fit", str(fit_dir / "config.yaml"), *map(str, recordings), "--jobs", "1"]
+    return args + (["--out", str(out)] if out is not None else [])
+
+
+def test_fit_refuses_what_the_run_folder_rules_refuse(
+    fit_dir: Path, tmp_path: Path, capsys
+) -> None:
+    marked = _copy_run(fit_dir / "pc", tmp_path / "marked")
+    (marked / "INCOMPLETE").write_text("failed: MeasurementError: q is NaN\n")
+    failed = _copy_run(fit_dir / "pc", tmp_path / "failed")
+    metrics = json.loads((failed / "metrics.json").read_text())
+    (failed / "metrics.json").write_text(json.dumps({**metrics, "status": "failed", "error": "E"}))
+    staging = _copy_run(fit_dir / "pc", tmp_path / ".pc.staging-1@host-abc")
+    for bad, needle in (
+        (marked, "not a complete run (failed: MeasurementError"),
+        (failed, "not a complete run (failed: E)"),
+        (staging, "not a complete run (a staging folder"),
+    ):
+        assert main(_fit_args(fit_dir, fit_dir / "hc", bad)) == 2
+        err = capsys.readouterr().err
+        assert needle in err and str(bad) in err and "Traceback" not in err, err
+
+
+def test_fit_refuses_a_recording_given_twice_by_any_path(
+    fit_dir: Path, tmp_path: Path, capsys
+) -> None:
+    link = tmp_path / "link"
+    link.symlink_to(fit_dir / "pc")
+    for second in (fit_dir / "pc", link, fit_dir / "pc" / "trajectory.csv"):
+        assert main(_fit_args(fit_dir, fit_dir / "hc", fit_dir / "pc", second)) == 2
+        err = capsys.readouterr().err
+        assert f"{second}: the same recording as {fit_dir / 'pc'}" in err, err
+
+
+def test_fit_out_is_checked_before_the_fit_runs(fit_dir: Path, tmp_path: Path, capsys) -> None:
+    import time
+
+    afile = tmp_path / "afile"
+    afile.write_text("mine")
+    foreign = tmp_path / "notes"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("mine")
+    for out, needle in (
+        (fit_dir / "pc" / "fit", "is inside the recording"),
+        (fit_dir / "hc", "is the recording"),
+        (afile, "is a file, not a folder"),
+        (foreign, "holds notes.txt, which no run writes"),
+    ):
+        before = sorted(p.name for p in (fit_dir / "pc").iterdir())
+        start = time.perf_counter()
+        assert main(_fit_args(fit_dir, fit_dir / "hc", fit_dir / "pc", out=out)) == 2
+        assert time.perf_counter() - start < 5, "the fit ran before --out was refused"
+        err = capsys.readouterr().err
+        assert f"--out {out}: {needle}" in err, err
+        assert sorted(p.name for p in (fit_dir / "pc").iterdir()) == before
+    assert afile.read_text() == "mine" and (foreign / "notes.txt").read_text() == "mine"
+
+
+def test_fit_takes_a_bundled_config_name(
+    fit_dir: Path, tmp_path: Path, capsys, monkeypatch
+) -> None:
+    monkeypatch.chdir(tmp_path)  # no file named experiment_3link here: the bundled one
+    marked = _copy_run(fit_dir / "pc", tmp_path / "marked")
+    (marked / "INCOMPLETE").write_text("failed: E\n")
+    args = ["fit", "experiment_3link", str(marked), str(fit_dir / "hc"), "--jobs", "1"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    # the config was found and read: the error is the recording's, not the config's
+    assert "not a complete run" in err and "config file not found" not in err, err
+
+
+@pytest.mark.parametrize(
+    ("value", "std", "log", "expected"),
+    [
+        (2.0, 0.1, True, [2.0 * np.exp(-0.196), 2.0 * np.exp(0.196)]),
+        (2.0, 0.1, False, [2.0 - 0.196, 2.0 + 0.196]),
+    ],
+)
+def test_ci95_is_the_closed_form(value, std, log, expected) -> None:  # noqa: ANN001
+    from pinfollow.fit.report import ci95
+
+    interval, why = ci95(value, std, log=log)
+    assert why is None and interval == pytest.approx(expected, rel=1e-15)
+
+
+@pytest.mark.parametrize("std", [1e6, 400.0, float("inf"), float("nan"), 1e308])
+def test_an_interval_the_data_cannot_determine_is_null_with_its_reason(std: float) -> None:
+    """Before: ``OverflowError: math range error`` in report_dict, and the fit lost its results."""
+    from pinfollow.files.strictjson import dumps
+    from pinfollow.fit.report import ci95
+
+    for log in (True, False):
+        interval, why = ci95(0.3, std, log=log)
+        if log or not np.isfinite(std) or std > 1e300:
+            assert interval is None and "not determined by the recordings" in why
+        json.loads(dumps({"ci95": interval, "why": why}))  # strict JSON either way
+
+
+def test_an_interrupted_fit_says_it_does_not_resume(fit_dir: Path, tmp_path: Path) -> None:
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from conftest import REPO
+
+    out = tmp_path / "out"
+    cmd = [
+        sys.executable,
+        "-m",
+        "pinfollow",
+        *_fit_args(fit_dir, fit_dir / "hc", fit_dir / "pc", out=out),
+    ]
+    cmd += ["--restarts", "3", "--generations", "50"]
+    proc = subprocess.Popen(
+        cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    lines = []
+    for line in proc.stderr:  # wait until the fit is under way
+        lines.append(line)
+        if line.startswith("fit:"):
+            break
+    time.sleep(1.0)
+    os.kill(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    err = "".join(lines) + err
+    assert proc.returncode == 130, err
+    assert f"fit interrupted: nothing was written to {out}; a fit does not resume" in err
+    assert "the same command runs the other" not in err and not out.exists()
