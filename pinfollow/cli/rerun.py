@@ -22,7 +22,7 @@ import os
 import sys
 from pathlib import Path
 
-from ..errors import OutputError
+from ..errors import OutputError, PinfollowError
 from ..sim import outputs
 from .common import add_debug
 from .run import add_view_options
@@ -73,6 +73,13 @@ def cmd_rerun(args: argparse.Namespace) -> int:
     from .run import run_into
 
     record = outputs.open_run(args.run_dir, need=(outputs.CONFIG,))
+    if record.has(outputs.TIMING):
+        raise PinfollowError(
+            f"{record.folder}: a session of 'pinfollow serve' or 'device' ({outputs.TIMING}); "
+            "its motion came from a device and a clock, which a simulation does not repeat: "
+            f"'pinfollow view {record.folder}' replays it, 'pinfollow run "
+            f"{record.config_path}' simulates its config"
+        )
     batch = record.has(outputs.OVERRIDES)
     jit = args.jit if args.jit is not None else (batch and kernels.compiled_wanted())
     kernels.use_compiled(jit)

@@ -191,3 +191,25 @@ def test_an_experiment_run_is_replayable_and_reruns_bit_for_bit(tmp_path, capsys
     capsys.readouterr()
     assert main(["rerun", str(runs[-1]), "--out", str(tmp_path / "again"), "--no-plot"]) == 0
     assert "trajectory.csv byte for byte" in capsys.readouterr().out
+
+
+def test_rerun_refuses_what_it_cannot_rebuild(tmp_path, capsys, make_run_dir):
+    run = make_run_dir(PAPER_3LINK, 0.1)
+    session = tmp_path / "session"
+    session.mkdir()
+    for name in ("config.yaml", "trajectory.csv", "metrics.json"):
+        (session / name).write_bytes((run / name).read_bytes())
+    (session / "timing.json").write_text("{}\n")
+    marked = tmp_path / "marked"
+    marked.mkdir()
+    (marked / "config.yaml").write_bytes((run / "config.yaml").read_bytes())
+    (marked / "INCOMPLETE").write_text("failed: E\n")
+    for folder, needle in (
+        (session, "a session of 'pinfollow serve' or 'device'"),
+        (marked, "not a complete run (failed: E)"),
+        (tmp_path / "nowhere", "not found"),
+    ):
+        assert main(["rerun", str(folder), "--out", str(tmp_path / "new")]) == 2
+        err = capsys.readouterr().err
+        assert needle in err and "Traceback" not in err, err
+    assert not (tmp_path / "new").exists()
