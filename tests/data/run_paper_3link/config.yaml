@@ -40,3 +40,20 @@ limits:
   saturation: redistribute
 guard: {enabled: true, max_consecutive_faults: 0, max_dt_factor: 5.0, range_tolerance: .inf,
   max_task_speed: null, task_speed_factor: 2.0, singular_threshold: 0.001, stall_window: 2.0}
+markers:
+  set:
+    HIP:
+      frame: trunk
+      at: [0.05, -0.1, 0.08]
+    SHOULDER:
+      frame: trunk
+      at: [0.0, -0.12, 0.6]
+    ELBOW:
+      frame: upper_arm
+      at: [0.0, -0.06, 0.3]
+    WRIST:
+      frame: forearm
+      at: [0.0, -0.04, 0.25]
+  world:
+    xyz: [0.0, 0.0, 0.0]
+    rpy: [1.5707963267948963, -0.0, 0.0]
