@@ -1,6 +1,7 @@
 """``model:`` → a :class:`~pinfollow.models.robot.Robot`, and configurations by joint name.
 
-The section names a URDF (or a bundled model), its package dirs, locked joints, a
+The section names a URDF (or a bundled model), an MJCF model (``model.mjcf``: a file or
+``myo-sim:NAME``) or an OpenSim model (``model.osim``), its package dirs, locked joints, a
 free-flyer base, the base placement and attached devices.
 """
 
@@ -16,6 +17,11 @@ from ..models.attach import Attachment, parse_attachments
 from ..models.placement import parse_placement, placement_to_dict
 from ..models.robot import Robot, joint_configuration, load_robot
 from .reader import Reader, kind
+
+#: The keys that name the model, one of which a config gives.
+MODEL_FORMATS = ("urdf", "mjcf", "osim")
+#: What ``model.nonlinear_couplings`` may say: refuse a non-linear coupling, or fit a line.
+NONLINEAR_COUPLINGS = ("refuse", "linearise")
 
 
 def build_robot(r: Reader, base: Path, with_visuals: bool) -> tuple[Robot, dict[str, Any]]:
@@ -34,7 +40,23 @@ def build_robot(r: Reader, base: Path, with_visuals: bool) -> tuple[Robot, dict[
             ``model.urdf``, ``model.locked`` or ``model.attach``).
     """
     mcfg = r.section("model")
-    urdf = r.string("model.urdf", r.get("model", "urdf"))
+    formats = [k for k in MODEL_FORMATS if mcfg.get(k) is not None]
+    if len(formats) != 1:
+        got = f"; got {' and '.join(formats)}" if formats else ""
+        raise r.error(
+            "model",
+            f"expected one of model.urdf, model.mjcf (MuJoCo MJCF, or myo-sim:NAME) and "
+            f"model.osim (OpenSim){got}",
+        )
+    fmt = formats[0]
+    source = r.string(f"model.{fmt}", mcfg[fmt])
+    nonlinear = r.string(
+        "model.nonlinear_couplings",
+        r.get("model", "nonlinear_couplings", "refuse", cfg=mcfg),
+        NONLINEAR_COUPLINGS,
+    )
+    if nonlinear == "linearise" and fmt == "urdf":
+        raise r.error("model.nonlinear_couplings", "applies to model.mjcf and model.osim only")
     dirs_value = mcfg.get("package_dirs") or []
     if not isinstance(dirs_value, list) or not all(isinstance(d, str) for d in dirs_value):
         raise r.error("model.package_dirs", f"expected a list of folders, got {kind(dirs_value)}")
@@ -48,7 +70,7 @@ def build_robot(r: Reader, base: Path, with_visuals: bool) -> tuple[Robot, dict[
         raise exc.located(file=r.file) from exc
     try:
         robot = load_robot(
-            urdf,
+            **{fmt: source},
             base_dir=base,
             package_dirs=dirs_value,
             free_flyer=free_flyer,
@@ -56,18 +78,21 @@ def build_robot(r: Reader, base: Path, with_visuals: bool) -> tuple[Robot, dict[
             with_visuals=with_visuals,
             base_placement=base_placement,
             attach=attach,
+            linearise=nonlinear == "linearise",
         )
     except PinfollowError as exc:
-        key = "model.locked" if "joint" in str(exc) and locked else "model.urdf"
+        key = "model.locked" if "joint" in str(exc) and locked else f"model.{fmt}"
         if attach and ("frame" in str(exc) or "attach" in str(exc) or _names_device(exc, attach)):
             key = "model.attach"
         raise r.error(key, str(exc)) from exc
     resolved: dict[str, Any] = {
-        "urdf": str(robot.urdf_path),
+        fmt: robot.model_spec or str(robot.urdf_path),
         "package_dirs": [str((base / d).resolve()) for d in dirs_value],
         "locked": locked,
         "free_flyer": free_flyer,
     }
+    if fmt != "urdf":
+        resolved["nonlinear_couplings"] = nonlinear
     if base_placement is not None:
         resolved["base_placement"] = placement_to_dict(base_placement)
     if attach:
@@ -108,7 +133,10 @@ def configuration(r: Reader, key: str, model: Any, values: dict[str, Any]) -> np
         if not model.existJointName(name):
             raise r.error(f"{key}.{name}", str(UnknownJointError(name, valid)))
         jid = int(model.getJointId(name))
-        conf = joint_configuration(model, jid, value)
+        try:
+            conf = joint_configuration(model, jid, value)
+        except PinfollowError as exc:
+            raise r.error(f"{key}.{name}", str(exc)) from exc
         idx = model.joints[jid].idx_q
         q[idx : idx + conf.size] = conf
     return q

@@ -35,6 +35,9 @@ SCHEMA: dict[str, dict[str, Any] | None] = {
     "description": None,
     "model": {
         "urdf": str,
+        "mjcf": str,
+        "osim": str,
+        "nonlinear_couplings": str,
         "package_dirs": list,
         "locked": dict,
         "free_flyer": bool,

@@ -8,6 +8,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import PartitionError, UnknownJointError
+from ..models.coupling import coupled_description
 
 
 class JointPartition:
@@ -41,7 +42,10 @@ class JointPartition:
             if not model.existJointName(name):
                 raise UnknownJointError(name, valid)
             if model.joints[model.getJointId(name)].nv == 0:
-                raise PartitionError(f"joint {name!r} has no velocity coordinate to command")
+                coupled = coupled_description(model, model.getJointId(name))
+                raise PartitionError(
+                    coupled or f"joint {name!r} has no velocity coordinate to command"
+                )
         self.nv = int(model.nv)
         self.leader_idx = self._indices(model, self.leader_names)
         self.follower_idx = self._indices(model, self.follower_names)
@@ -129,6 +133,9 @@ def tangent_vector(
     for name in values:
         if not model.existJointName(name):
             raise UnknownJointError(name, valid)
+        coupled = coupled_description(model, model.getJointId(name))
+        if coupled is not None:
+            raise PartitionError(coupled)
     order = valid if joints is None else joints
     out: list[float] = []
     for name in order:

@@ -11,7 +11,18 @@ from .partition import tangent_vector
 
 _EUCLIDEAN_JOINTS = {
     f"JointModel{kind}"
-    for kind in ("RX", "RY", "RZ", "PX", "PY", "PZ", "RevoluteUnaligned", "PrismaticUnaligned")
+    # a mimic joint (a coupled joint) has no coordinate of its own: nothing to subtract
+    for kind in (
+        "RX",
+        "RY",
+        "RZ",
+        "PX",
+        "PY",
+        "PZ",
+        "RevoluteUnaligned",
+        "PrismaticUnaligned",
+        "Mimic",
+    )
 }
 
 

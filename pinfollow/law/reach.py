@@ -2,7 +2,8 @@
 
 The moving joints on the way from the root to the task frame are ``j_1 … j_k`` (the
 leader and follower joints among its ancestors; every other joint keeps its initial
-value). The origin ``o_1`` of ``j_1`` never moves. A joint that only rotates (revolute,
+value; a coupled joint moves when the coordinate it follows does). The origin ``o_1`` of
+``j_1`` never moves. A joint that only rotates (revolute,
 continuous, spherical, universal) keeps the distance from its origin to the next moving
 joint's origin — or, for ``j_k``, to the frame — whatever the joints do, so by the
 triangle inequality the frame stays within
@@ -25,6 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+
+from ..models.coupling import mimic_of, source_of
 
 #: Joint types that only rotate about a point fixed in their parent (Pinocchio names).
 _ROTATING = ("JointModelSpherical", "JointModelSphericalZYX", "JointModelUniversal")
@@ -71,6 +74,21 @@ def _rotates_only(joint: pin.JointModel) -> bool:
     return name.startswith("JointModelR") or name in _ROTATING
 
 
+def _rotates(model: pin.Model, data: pin.Data, q0: np.ndarray, jid: int) -> bool:
+    """Whether joint ``jid`` only rotates about a point fixed in its parent.
+
+    A coupled (mimic) joint does when its placement in its parent keeps its origin as its
+    source coordinate moves (a revolute joint does, a prismatic one does not).
+    """
+    if mimic_of(model, jid) is None:
+        return _rotates_only(model.joints[jid])
+    q1 = np.array(q0, dtype=float)
+    q1[model.joints[source_of(model, jid)].idx_q] += 0.5
+    moved = model.createData()
+    pin.forwardKinematics(model, moved, q1)
+    return bool(np.allclose(moved.liMi[jid].translation, data.liMi[jid].translation, atol=1e-12))
+
+
 def reach_bound(
     model: pin.Model, frame_id: int, moving: Sequence[str], q0: np.ndarray
 ) -> ReachBound:
@@ -94,11 +112,11 @@ def reach_bound(
     while jid > 0:
         chain.append(jid)
         jid = int(model.parents[jid])
-    ids = [j for j in reversed(chain) if str(model.names[j]) in moving_set]
+    ids = [j for j in reversed(chain) if str(model.names[source_of(model, j)]) in moving_set]
     if not ids:
         return ReachBound(frame_pos, 0.0, None, ())
     names = tuple(str(model.names[j]) for j in ids)
-    if not all(_rotates_only(model.joints[j]) for j in ids):
+    if not all(_rotates(model, data, q0, j) for j in ids):
         return ReachBound(np.array(data.oMi[ids[0]].translation), math.inf, names[0], names)
     origins = [np.array(data.oMi[j].translation) for j in ids] + [frame_pos]
     radius = float(

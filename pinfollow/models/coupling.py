@@ -279,6 +279,24 @@ def source_of(model: pin.Model, joint_id: int) -> int:
     raise ModelError(f"joint {model.names[joint_id]!r}: a mimic joint with no source")
 
 
+def coupled_description(model: pin.Model, joint_id: int) -> str | None:
+    """Why joint ``joint_id`` cannot be named as a coordinate, or ``None`` when it can.
+
+    A mimic joint has no coordinate of its own: the message names the one it follows.
+    """
+    mimic = mimic_of(model, joint_id)
+    if mimic is None:
+        return None
+    name = str(model.names[joint_id])
+    source = str(model.names[source_of(model, joint_id)])
+    sign = "-" if mimic.offset < 0 else "+"
+    return (
+        f"joint {name!r} is coupled: it follows {source!r} ({name} = {mimic.scaling:g}·{source}"
+        f" {sign} {abs(mimic.offset):g}) and has no coordinate of its own; name {source!r} "
+        "instead"
+    )
+
+
 def joint_values(model: pin.Model, q: np.ndarray) -> dict[str, float]:
     """The value of every one-coordinate joint at ``q``, coupled joints included [rad or m].
 

@@ -29,6 +29,7 @@ from .catalog import (
     package_dirs_for,
     resolve_named_model,
 )
+from .coupling import Coupling, apply_couplings, coupled_description, locked_with_followers
 from .meshes import check_geometry_paths, check_mesh_files, mesh_roots
 from .placement import place_base
 from .urdf_check import check_urdf_file
@@ -56,7 +57,7 @@ class Robot:
 
     Attributes:
         model: The Pinocchio model, locked joints already removed.
-        urdf_path: The URDF file the model was read from.
+        urdf_path: The file the model was read from (a URDF, an MJCF or an .osim file).
         visual_model: The visual geometry model, or ``None`` when not asked for.
         locked: The joints removed from the model and the values they are held at
             (configuration vectors of the joint, length nq of the joint).
@@ -65,6 +66,12 @@ class Robot:
         devices: The attached devices, in the order they were attached.
         mesh_roots: Folders the main model's meshes may come from
             (:func:`pinfollow.models.meshes.mesh_roots`).
+        model_format: ``urdf``, ``mjcf`` or ``osim``: what the main model was read from.
+        model_spec: The model as the config names it, resolved (an absolute path, or a
+            name such as ``myo-sim:myoarm``, whose ``urdf_path`` is then the folder of
+            the package's models).
+        couplings: The coupled joints of the model, mimic joints of their sources
+            (:mod:`pinfollow.models.coupling`; MJCF and OpenSim models).
     """
 
     model: pin.Model
@@ -75,6 +82,9 @@ class Robot:
     base_placement: pin.SE3 = field(default_factory=pin.SE3.Identity)
     devices: list[Device] = field(default_factory=list)
     mesh_roots: list[Path] = field(default_factory=list)
+    model_format: str = "urdf"
+    model_spec: str = ""
+    couplings: tuple[Coupling, ...] = ()
 
     @property
     def joint_names(self) -> list[str]:
@@ -138,6 +148,7 @@ def joint_configuration(
     """
     joint = model.joints[joint_id]
     name = model.names[joint_id]
+    coupled_error(model, joint_id)
     arr = np.atleast_1d(np.asarray(value, dtype=float))
     if arr.size == joint.nq:
         return arr.copy()
@@ -146,6 +157,17 @@ def joint_configuration(
     raise ModelError(
         f"joint {name!r} has {joint.nq} configuration coordinates; got {arr.size} value(s)"
     )
+
+
+def coupled_error(model: pin.Model, joint_id: int) -> None:
+    """Refuse a coupled joint where a coordinate is expected, naming the one it follows.
+
+    Raises:
+        ModelError: Joint ``joint_id`` is a mimic joint (it has no coordinate of its own).
+    """
+    problem = coupled_description(model, joint_id)
+    if problem is not None:
+        raise ModelError(problem)
 
 
 def resolve_urdf_path(
@@ -185,8 +207,10 @@ def resolve_urdf_path(
 
 
 def load_robot(
-    urdf: str | os.PathLike[str],
+    urdf: str | os.PathLike[str] | None = None,
     *,
+    mjcf: str | os.PathLike[str] | None = None,
+    osim: str | os.PathLike[str] | None = None,
     base_dir: str | os.PathLike[str] | None = None,
     package_dirs: Sequence[str | os.PathLike[str]] = (),
     free_flyer: bool = False,
@@ -194,41 +218,69 @@ def load_robot(
     with_visuals: bool = False,
     base_placement: pin.SE3 | None = None,
     attach: Sequence[Attachment] = (),
+    linearise: bool = False,
 ) -> Robot:
-    """Load a URDF into Pinocchio, place it, attach devices to it and lock joints.
+    """Load a URDF, MJCF or OpenSim model into Pinocchio, place it, attach devices, lock joints.
 
-    The steps run in this order: read the URDF (strictly), move its root by
-    ``base_placement``, append each attachment (names prefixed), then lock joints, so
-    ``locked`` may name joints of the devices (with their prefix).
+    The steps run in this order: read the model (strictly), move its root by
+    ``base_placement``, append each attachment (names prefixed), lock joints, then make
+    the coupled joints mimic joints of the coordinates they follow
+    (:func:`pinfollow.models.coupling.apply_couplings`). So ``locked`` may name joints of
+    the devices (with their prefix); locking a coordinate holds the joints that follow it.
 
     Args:
         urdf: Path of the URDF file (relative to ``base_dir``) or a model name.
+        mjcf: Instead of ``urdf``: an MJCF file or a named myo-sim model
+            (``myo-sim:myoarm``; :mod:`pinfollow.models.mjcf`, the ``biomech`` extra).
+        osim: Instead of ``urdf``: an OpenSim ``.osim`` file (:mod:`pinfollow.models.osim`,
+            the ``opensim`` extra).
         base_dir: Folder relative paths are taken from (the config file's folder).
         package_dirs: Folders searched for ``package://`` mesh URIs (relative to
             ``base_dir``). The URDF's own folder and its parents are always searched.
-        free_flyer: Give the model a free-flyer root joint (nq = 7, nv = 6).
+            For an MJCF model, more folders its meshes may come from.
+        free_flyer: Give the model a free-flyer root joint (nq = 7, nv = 6; URDF only).
         locked: Joints to remove from the model, held at the given value
             (see :func:`joint_configuration`), with ``pin.buildReducedModel``.
         with_visuals: Also build the visual geometry model (meshes must be found).
-        base_placement: Pose of the URDF's world in the world of the scene [m, rad]
+        base_placement: Pose of the model's world in the world of the scene [m, rad]
             (see :func:`pinfollow.models.placement.place_base`); ``None`` for the identity.
         attach: Devices to fix to frames of the model (see :mod:`pinfollow.models.attach`).
+        linearise: Replace a non-linear coupling by its least-squares line over its range,
+            with a warning that says its largest error (else it is refused).
 
     Returns:
         The loaded robot.
 
     Raises:
-        ModelError: A file is missing, Pinocchio rejects it, it has a zero axis or a
-            closed loop, a mesh is missing, or two attachments have clashing names.
+        ModelError: A file is missing, Pinocchio (or MuJoCo, OpenSim) rejects it, it has a
+            zero axis or a closed loop, a mesh is missing, two attachments have clashing
+            names, a coupling is not linear, or a coupled joint is locked by itself.
         UnknownJointError: A locked joint is not in the model.
         UnknownFrameError: An attachment's parent frame is not in the model.
     """
-    path = resolve_urdf_path(urdf, base_dir)
+    given = [k for k, v in (("urdf", urdf), ("mjcf", mjcf), ("osim", osim)) if v is not None]
+    if len(given) != 1:
+        raise ModelError(
+            "give one model: urdf, mjcf or osim" + (f" (got {', '.join(given)})" if given else "")
+        )
     user_dirs = _user_dirs(package_dirs, base_dir)
-    dirs = user_dirs + default_package_dirs(path)
-    roots = mesh_roots(path, user_dirs)
-    model = read_model(path, free_flyer=free_flyer)
-    visual = load_visual_model(model, path, dirs, roots) if with_visuals else None
+    couplings: list[Coupling] = []
+    if urdf is not None:
+        fmt, spec_text = "urdf", ""
+        path = resolve_urdf_path(urdf, base_dir)
+        dirs = user_dirs + default_package_dirs(path)
+        roots = mesh_roots(path, user_dirs)
+        model = read_model(path, free_flyer=free_flyer)
+        visual = load_visual_model(model, path, dirs, roots) if with_visuals else None
+        spec_text = str(path)
+    else:
+        if free_flyer:
+            raise ModelError("free_flyer applies to a URDF model only")
+        fmt = "mjcf" if mjcf is not None else "osim"
+        model, visual, path, spec_text, roots, couplings = _read_biomech(
+            mjcf, osim, base_dir, user_dirs, with_visuals, linearise
+        )
+        dirs = list(user_dirs)
 
     placement = pin.SE3.Identity() if base_placement is None else base_placement
     if base_placement is not None:
@@ -260,7 +312,15 @@ def load_robot(
 
     locked_values: dict[str, np.ndarray] = {}
     if locked:
-        model, visual, locked_values = _lock_joints(model, visual, locked)
+        held = dict(locked)
+        if couplings:
+            scalars = {k: float(np.asarray(v, dtype=float).reshape(-1)[0]) for k, v in held.items()}
+            followers = locked_with_followers(couplings, scalars)
+            held.update({k: v for k, v in followers.items() if k not in held})
+        model, visual, locked_values = _lock_joints(model, visual, held)
+        couplings = [c for c in couplings if c.joint not in locked_values]
+    if couplings:
+        model = apply_couplings(model, couplings)
     return Robot(
         model=model,
         urdf_path=path,
@@ -270,7 +330,47 @@ def load_robot(
         base_placement=placement,
         devices=devices,
         mesh_roots=roots,
+        model_format=fmt,
+        model_spec=spec_text,
+        couplings=tuple(couplings),
     )
+
+
+def _read_biomech(
+    mjcf: str | os.PathLike[str] | None,
+    osim: str | os.PathLike[str] | None,
+    base_dir: str | os.PathLike[str] | None,
+    user_dirs: list[Path],
+    with_visuals: bool,
+    linearise: bool,
+) -> tuple[pin.Model, pin.GeometryModel | None, Path, str, list[Path], list[Coupling]]:
+    """Read an MJCF or OpenSim model: the full model (couplings not applied) and what goes with it."""
+    if mjcf is not None:
+        from .mjcf import load_mjcf
+
+        loaded = load_mjcf(
+            mjcf,
+            base_dir=base_dir,
+            package_dirs=user_dirs,
+            with_visuals=with_visuals,
+            linearise=linearise,
+        )
+        compiled = loaded.compiled
+        path = compiled.path if compiled.path is not None else compiled.mesh_roots[0]
+        spec_text = str(compiled.path) if compiled.path is not None else compiled.label
+        roots = list(compiled.mesh_roots)
+        return loaded.built.model, loaded.visual, path, spec_text, roots, loaded.built.couplings
+    from .osim import load_osim
+
+    assert osim is not None
+    file = Path(os.fspath(osim)).expanduser()
+    if not file.is_absolute() and base_dir is not None:
+        file = Path(base_dir) / file
+    loaded_osim = load_osim(file.resolve(), linearise=linearise)
+    visual = pin.GeometryModel() if with_visuals else None  # OpenSim's meshes are not converted
+    path = loaded_osim.path
+    built = loaded_osim.built
+    return built.model, visual, path, str(path), [path.parent], built.couplings
 
 
 def _user_dirs(

@@ -24,6 +24,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import UnknownFrameError
+from ..models.coupling import source_of
 
 ROOT = "pinfollow"
 ROBOT_NODE = f"{ROOT}/robot"
@@ -65,14 +66,15 @@ def joint_roles(model: pin.Model, leader: Iterable[str], follower: Iterable[str]
     """Role of the bodies of every joint (index = joint id, 0 = universe).
 
     A body is moved by the nearest joint on its way to the root that belongs to an
-    agent: below a follower joint it is the follower's (a hand after a prosthetic elbow),
-    below a leader joint the leader's; bodies of the universe (and of joints of neither
-    agent up to the root) are fixed.
+    agent (a coupled joint belongs to the agent of the coordinate it follows): below a
+    follower joint it is the follower's (a hand after a prosthetic elbow), below a leader
+    joint the leader's; bodies of the universe (and of joints of neither agent up to the
+    root) are fixed.
     """
     leader, follower = set(leader), set(follower)
     roles = [Role.FIXED] * model.njoints
     for jid in range(1, model.njoints):  # parents come before children in Pinocchio
-        name = str(model.names[jid])
+        name = str(model.names[source_of(model, jid)])  # a coupled joint: its source's
         if name in follower:
             roles[jid] = Role.FOLLOWER
         elif name in leader:
