@@ -28,8 +28,11 @@ def cmd_check(args: argparse.Namespace) -> int:
     s = load_config(path, args.overrides)
     model = s.robot.model
     print(f"{path}: valid")
+    robot = s.robot
+    coupled = f", {len(robot.couplings)} of them coupled" if robot.couplings else ""
     print(
-        f"  model      {s.robot.urdf_path} (nq={model.nq}, nv={model.nv}, {model.njoints - 1} joints)"
+        f"  model      {robot.model_spec or robot.urdf_path} (nq={model.nq}, nv={model.nv}, "
+        f"{model.njoints - 1} joints{coupled})"
     )
     print(f"  leader     {', '.join(s.partition.leader_names)}")
     print(f"  follower   {', '.join(s.partition.follower_names)} ({s.config['follower']['type']})")

@@ -41,12 +41,16 @@ def build_robot(r: Reader, base: Path, with_visuals: bool) -> tuple[Robot, dict[
     """
     mcfg = r.section("model")
     formats = [k for k in MODEL_FORMATS if mcfg.get(k) is not None]
-    if len(formats) != 1:
-        got = f"; got {' and '.join(formats)}" if formats else ""
+    if not formats:
+        raise r.error(
+            "model.urdf",
+            "missing key: the model, as model.urdf (a URDF or a model's name), model.mjcf "
+            "(a MuJoCo MJCF file, or myo-sim:NAME) or model.osim (an OpenSim .osim file)",
+        )
+    if len(formats) > 1:
         raise r.error(
             "model",
-            f"expected one of model.urdf, model.mjcf (MuJoCo MJCF, or myo-sim:NAME) and "
-            f"model.osim (OpenSim){got}",
+            f"expected one of model.urdf, model.mjcf and model.osim; got {' and '.join(formats)}",
         )
     fmt = formats[0]
     source = r.string(f"model.{fmt}", mcfg[fmt])
