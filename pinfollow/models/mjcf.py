@@ -278,6 +278,7 @@ class MjcfModel:
         site_frames: MuJoCo site name → frame name.
         body_joint: MuJoCo body index → the Pinocchio joint that carries it.
         body_placement: MuJoCo body index → its placement in that joint's frame.
+        body_frame: MuJoCo body index → its BODY frame in ``model``.
         notes: What was approximated (linearised couplings), as warned.
     """
 
@@ -288,6 +289,7 @@ class MjcfModel:
     site_frames: dict[str, str]
     body_joint: dict[int, int] = field(default_factory=dict)
     body_placement: dict[int, pin.SE3] = field(default_factory=dict)
+    body_frame: dict[int, int] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
 
     def coupled(self) -> pin.Model:
@@ -437,6 +439,7 @@ def build_model(compiled: CompiledMjcf, *, linearise: bool = False) -> MjcfModel
         site_frames=site_frames,
         body_joint=body_joint,
         body_placement=body_M,
+        body_frame=body_frame,
         notes=notes,
     )
 
@@ -671,7 +674,8 @@ def visual_model(compiled: CompiledMjcf, built: MjcfModel) -> pin.GeometryModel:
         else:
             continue  # planes, height fields
         name = mujoco.mj_id2name(mj, mujoco.mjtObj.mjOBJ_GEOM, g) or "geom"
-        obj = pin.GeometryObject(f"{name}_{g}", built.body_joint[b], M, shape)
+        # the parent frame given: pin.buildReducedModel reads it (unset, it is out of range)
+        obj = pin.GeometryObject(f"{name}_{g}", built.body_joint[b], built.body_frame[b], M, shape)
         if path:
             obj.meshPath = path
         obj.meshScale = scale
