@@ -16,9 +16,10 @@ target sequence under every condition:
 
 In FE and SS the participant knows the condition and plans with it (the paper trained
 its participants on each condition): ``leader.assumes: aware``. The paper's four metrics
-(hip utilization as ``mean_abs_q.hip`` and ``mean_abs_qdot.hip``, distance error, time to
-reach, path deviation) are written per condition and participant, and as a percentage of
-the same participant's HC value, with box plots like fig. 5.
+(hip utilization as ``mean_abs_q.hip`` and ``mean_abs_qdot.hip``, on another model those
+of its first leader joint; distance error, time to reach, path deviation) are written per
+condition and participant, and as a percentage of the same participant's HC value, with
+box plots like fig. 5.
 """
 
 from __future__ import annotations
@@ -60,14 +61,25 @@ CONDITIONS: dict[str, dict[str, Any]] = {
     "PC-N": {"follower.type": "nullspace-only", "leader.assumes": "paper"},
 }
 
-#: The paper's metrics of fig. 5, with their labels and units.
-FIG5_METRICS: dict[str, str] = {
-    "mean_abs_q.hip": "hip utilization |q1| [rad]",
-    "mean_abs_qdot.hip": "hip utilization |q1'| [rad/s]",
-    "distance_error": "distance error [m]",
-    "time_to_reach": "time to reach [s]",
-    "path_deviation": "deviation from straight line [m/s]",
-}
+
+def fig5_metrics(first_leader: str) -> dict[str, str]:
+    """The paper's metrics of fig. 5, with their labels and units.
+
+    The paper's "hip utilization" is the use of its first leader joint, the hip (q1):
+    on another model, that of the config's first leader joint
+    (``mean_abs_q.<joint>`` [rad], ``mean_abs_qdot.<joint>`` [rad/s]).
+    """
+    return {
+        f"mean_abs_q.{first_leader}": f"{first_leader} utilization |q1| [rad]",
+        f"mean_abs_qdot.{first_leader}": f"{first_leader} utilization |q1'| [rad/s]",
+        "distance_error": "distance error [m]",
+        "time_to_reach": "time to reach [s]",
+        "path_deviation": "deviation from straight line [m/s]",
+    }
+
+
+#: The metrics of fig. 5 on the paper's arm (its first leader joint is the hip).
+FIG5_METRICS: dict[str, str] = fig5_metrics("hip")
 
 
 @dataclass
@@ -79,24 +91,28 @@ class ExperimentResult:
         percent: The same rows with each fig. 5 metric as % of the participant's HC value.
         participants: The participants, in order.
         seconds: Wall-clock time [s].
+        metrics: The fig. 5 metrics of this model, with their labels (:func:`fig5_metrics`).
     """
 
     rows: list[dict[str, Any]] = field(default_factory=list)
     percent: list[dict[str, Any]] = field(default_factory=list)
     participants: list[Participant] = field(default_factory=list)
     seconds: float = 0.0
+    metrics: dict[str, str] = field(default_factory=lambda: dict(FIG5_METRICS))
 
     def median_percent(self) -> dict[str, dict[str, float]]:
         """Median over participants of each metric in % of HC, by condition."""
         out: dict[str, dict[str, float]] = {}
         for cond in dict.fromkeys(r["condition"] for r in self.percent):
             sel = [r for r in self.percent if r["condition"] == cond]
-            out[cond] = {m: float(np.median([r[m] for r in sel])) for m in FIG5_METRICS}
+            out[cond] = {m: float(np.median([r[m] for r in sel])) for m in self.metrics}
         return out
 
 
-def percent_of_hc(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """Each fig. 5 metric as 100·value/value_HC of the same participant [%].
+def percent_of_hc(
+    rows: Sequence[Mapping[str, Any]], metrics: Mapping[str, str] = FIG5_METRICS
+) -> list[dict[str, Any]]:
+    """Each fig. 5 metric (``metrics``) as 100·value/value_HC of the same participant [%].
 
     Raises:
         PinfollowError: A participant without an HC run.
@@ -108,7 +124,7 @@ def percent_of_hc(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
             raise PinfollowError(f"participant {r['participant']} has no HC run to compare with")
         base = hc[r["participant"]]
         row = {"condition": r["condition"], "participant": r["participant"]}
-        for m in FIG5_METRICS:
+        for m in metrics:
             row[m] = 100.0 * r[m] / base[m] if base[m] != 0 else float("nan")
         out.append(row)
     return out
@@ -256,7 +272,11 @@ def run_experiment(
     for i, r in enumerate(result.rows):
         cond, who = conditions[i // len(people)], i % len(people)
         rows.append({"condition": cond, "participant": who, **_metrics_of(r)})
-    res = ExperimentResult(rows=rows, percent=percent_of_hc(rows), participants=people)
+    leader = (cfg.get("partition") or {}).get("leader") or ["hip"]
+    metrics = fig5_metrics(str(leader[0]))
+    res = ExperimentResult(
+        rows=rows, percent=percent_of_hc(rows, metrics), participants=people, metrics=metrics
+    )
     res.seconds = time.perf_counter() - start
     if out is not None:
         out = Path(out)
@@ -293,8 +313,9 @@ def plot_fig5(result: ExperimentResult, path: str | os.PathLike[str]) -> Path:
     import matplotlib.pyplot as plt
 
     conds = [c for c in dict.fromkeys(r["condition"] for r in result.percent) if c != "HC"]
-    fig, axes = plt.subplots(1, len(FIG5_METRICS), figsize=(3.2 * len(FIG5_METRICS), 3.8))
-    for ax, (metric, label) in zip(axes, FIG5_METRICS.items(), strict=True):
+    metrics = result.metrics
+    fig, axes = plt.subplots(1, len(metrics), figsize=(3.2 * len(metrics), 3.8))
+    for ax, (metric, label) in zip(axes, metrics.items(), strict=True):
         data = [[r[metric] for r in result.percent if r["condition"] == c] for c in conds]
         ax.boxplot(data, sym="+")
         ax.set_xticks(range(1, len(conds) + 1), conds, rotation=45)

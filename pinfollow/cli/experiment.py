@@ -36,7 +36,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def cmd_experiment(args: argparse.Namespace) -> int:
     """``pinfollow experiment``: fig. 5 → metrics.csv, percent_of_hc.csv, fig5.png."""
-    from ..batch.experiment import FIG5_METRICS, run_experiment
+    from ..batch.experiment import run_experiment
 
     jobs_of(args)
     res = run_experiment(
@@ -57,9 +57,9 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     )
     print("median % of HC:")
     med = res.median_percent()
-    names = {m: m.replace("mean_abs_", "") for m in FIG5_METRICS}
+    names = {m: m.replace("mean_abs_", "") for m in res.metrics}
     print("  " + "condition".ljust(10) + "".join(n.rjust(16) for n in names.values()))
     for cond, vals in med.items():
-        print("  " + cond.ljust(10) + "".join(f"{vals[m]:16.1f}" for m in FIG5_METRICS))
+        print("  " + cond.ljust(10) + "".join(f"{vals[m]:16.1f}" for m in res.metrics))
     print(f"wrote {args.out}/metrics.csv, percent_of_hc.csv, fig5.png")
     return 0
