@@ -352,3 +352,38 @@ def test_a_joint_fixed_by_an_equality_is_folded_into_the_placements(tmp_path):
     loaded = load_mjcf(write(tmp_path, text))
     assert loaded.built.fixed == {"hip": pytest.approx(0.4)}
     assert not loaded.built.model.existJointName("hip")
+
+
+@pytest.mark.parametrize(
+    ("text", "said"),
+    [
+        (
+            '<mujoco><worldbody><geom type="plane" size="1 1 1"/></worldbody></mujoco>',
+            "the MJCF has no body",
+        ),
+        ('<mujoco><worldbody><include file="parts/arm.xml"/></worldbody></mujoco>', "arm.xml"),
+        (
+            COUPLED.format(polycoef="0 1 0.5 0 0"),
+            "equality 'wrist_rhythm' couples 'wrist' to 'elbow'",
+        ),
+    ],
+    ids=["no body", "missing include", "non-linear coupling"],
+)
+def test_bad_mjcf_models_exit_2_from_the_command_line(tmp_path, text, said):
+    import subprocess
+    import sys
+
+    import yaml
+
+    write(tmp_path, text)
+    cfg = {
+        "model": {"mjcf": "model.xml"},
+        "partition": {"leader": ["hip"], "follower": ["elbow"]},
+        "task": {"frame": "hand", "axes": ["x", "z"], "targets": [[0.3, 0.5]]},
+    }
+    (tmp_path / "c.yaml").write_text(yaml.safe_dump(cfg))
+    res = subprocess.run([sys.executable, "-m", "pinfollow", "check", str(tmp_path / "c.yaml")],
+                         capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert res.returncode == 2
+    assert "c.yaml: model.mjcf:" in res.stderr and said in res.stderr
+    assert "Traceback" not in res.stderr
