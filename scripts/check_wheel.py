@@ -8,7 +8,8 @@
 2. a fresh venv, ``pip install WHEEL`` (the default install: neither numba nor yourdfpy
    may come with it), its size by distribution printed;
 3. from a folder outside the checkout: ``pinfollow configs``, ``pinfollow check NAME`` for
-   every bundled config, ``pinfollow run`` (the default, with its plot) and
+   every bundled config (exit 2 naming the extra for those whose model needs one, such
+   as the MyoSuite configs), ``pinfollow run`` (the default, with its plot) and
    ``pinfollow run recorded_3link`` (a config that reads a data file);
 4. ``pip install "WHEEL[viz]"``, then the README's getting-started commands, word for word.
 
@@ -29,8 +30,15 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = {"configs": "pinfollow/configs", "urdf": "pinfollow/urdf"}  # repository folder → wheel
-#: Packages only an extra may bring ([fast], [crosscheck], [viz]).
-EXTRAS_ONLY = ("numba", "llvmlite", "yourdfpy", "trimesh", "scipy", "meshcat")
+#: Packages only an extra may bring ([fast], [crosscheck], [viz], [biomech], [opensim]).
+EXTRAS_ONLY = (
+    "numba", "llvmlite", "yourdfpy", "trimesh", "scipy", "meshcat", "mujoco", "myo_sim", "opensim",
+)  # fmt: skip
+#: Bundled configs whose model needs an extra: without it, ``check`` exits 2 naming it.
+NEEDS_EXTRA = {
+    "myo_prosthetic_elbow": "pinfollow[biomech]",
+    "myo_supernumerary_arm": "pinfollow[biomech]",
+}
 
 
 def step(title: str) -> None:
@@ -48,6 +56,15 @@ def run(cmd: list[str] | str, cwd: Path, shell: bool = False) -> str:
         print(res.stderr, end="", file=sys.stderr)
         raise SystemExit(f"FAILED ({res.returncode}): {shown}")
     return res.stdout
+
+
+def refused(pinfollow: str, name: str, extra: str, cwd: Path) -> None:
+    """``pinfollow check NAME`` without the extra its model needs: exit 2 naming the extra."""
+    print(f"$ {pinfollow} check {name}  (expects exit 2 naming {extra})", flush=True)
+    res = subprocess.run([pinfollow, "check", name], cwd=cwd, capture_output=True, text=True)
+    print(res.stderr, end="")
+    if res.returncode != 2 or extra not in res.stderr or "Traceback" in res.stderr:
+        raise SystemExit(f"FAILED: check {name} without {extra}: exit {res.returncode}")
 
 
 def expected_files() -> set[str]:
@@ -137,7 +154,10 @@ def main() -> int:
         if len(names) < 10:
             raise SystemExit(f"FAILED: pinfollow configs lists {names}")
         for name in names:
-            run([pinfollow, "check", name], work)
+            if name in NEEDS_EXTRA:
+                refused(pinfollow, name, NEEDS_EXTRA[name], work)
+            else:
+                run([pinfollow, "check", name], work)
         run([pinfollow, "run"], work)
         run([pinfollow, "run", "recorded_3link", "--no-plot"], work)
         for name in ("human_prosthetic_elbow", "recorded_3link"):
