@@ -387,3 +387,35 @@ def test_bad_mjcf_models_exit_2_from_the_command_line(tmp_path, text, said):
     assert res.returncode == 2
     assert "c.yaml: model.mjcf:" in res.stderr and said in res.stderr
     assert "Traceback" not in res.stderr
+
+
+def test_nonlinear_couplings_linearise_from_the_config_warns_and_checks(tmp_path):
+    import subprocess
+    import sys
+
+    import yaml
+
+    write(tmp_path, COUPLED.format(polycoef="0 1 0.5 0 0"))
+    cfg = {
+        "model": {"mjcf": "model.xml", "nonlinear_couplings": "linearise"},
+        "partition": {"leader": ["hip", "shoulder"], "follower": ["elbow"]},
+        "task": {"frame": "hand", "axes": ["x", "z"], "gain": 1.0, "targets": [[0.3, 0.9]],
+                 "target_duration": 1.0},
+        "weights": {"hip": 1.0, "shoulder": 1.0, "elbow": 1.0},
+        "leader": {"type": "paper", "assumes": "paper"},
+        "follower": {"type": "intent-filter", "alpha": 10.0},
+        "simulation": {"dt": 0.01},
+    }  # fmt: skip
+    (tmp_path / "c.yaml").write_text(yaml.safe_dump(cfg))
+    res = subprocess.run([sys.executable, "-m", "pinfollow", "check", str(tmp_path / "c.yaml")],
+                         capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert (
+        "warning:" in res.stderr and "'wrist_rhythm'" in res.stderr and "off by up to" in res.stderr
+    )
+    assert "(nq=3, nv=3, 4 joints, 1 of them coupled)" in res.stdout
+    cfg["model"]["nonlinear_couplings"] = "lineariz"
+    (tmp_path / "c.yaml").write_text(yaml.safe_dump(cfg))
+    res = subprocess.run([sys.executable, "-m", "pinfollow", "check", str(tmp_path / "c.yaml")],
+                         capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert res.returncode == 2 and "model.nonlinear_couplings" in res.stderr
