@@ -24,6 +24,7 @@ from conftest import weighted_pinv, write_config
 import pinfollow as pf
 from pinfollow.errors import ConfigError, ModelError
 from pinfollow.law.limits import joint_limits
+from pinfollow.models.coupling import coupling_matrix
 
 pytest.importorskip("mujoco", reason="needs the biomech extra (mujoco)")
 
@@ -109,6 +110,9 @@ def test_the_model_has_the_independent_coordinates_only(tmp_path):
     robot = pf.load_robot(mjcf=tmp_path / "arm.xml")
     assert (robot.model.nq, robot.model.nv) == (3, 3)
     assert [str(n) for n in robot.model.names[1:]] == ["hip", "shoulder", "elbow", "wrist"]
+    q0, matrix = coupling_matrix(robot.model, ["hip", "shoulder", "elbow", "wrist"])
+    np.testing.assert_allclose(q0, Q0, atol=1e-15)  # q = q0 + C q_r, as by hand
+    np.testing.assert_allclose(matrix, C, atol=1e-15)
     (coupling,) = robot.couplings
     assert (coupling.joint, coupling.source, coupling.scaling, coupling.offset) == (
         "wrist", "elbow", 0.5, pytest.approx(0.1, abs=1e-15),
