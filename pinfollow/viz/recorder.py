@@ -5,11 +5,17 @@ built on it records every command into a scene tree (the same replace/append/del
 the meshcat server applies), so the scene can be inspected without a browser and exported
 with ``Visualizer.static_html()`` as a self-contained page: meshcat's bundled viewer
 (three.js included) and the commands, no server and no network needed to open it.
+
+A mesh drawn more than once (the two hands of a human, the two fingers of a gripper) is
+stored in the page once: the later ``set_object`` commands carry an empty geometry, and
+the page's script gives those objects the geometry of the first one.
 """
 
 from __future__ import annotations
 
 import base64
+import copy
+import hashlib
 import html
 import json
 from dataclasses import dataclass, field
@@ -119,18 +125,47 @@ class SceneRecorder:
                 out.append(node.animation)
         return out
 
+    def page_commands(self) -> tuple[list[dict[str, Any]], list[tuple[str, str]]]:
+        """The scene's commands with each mesh stored once.
+
+        Returns:
+            The commands (a repeated geometry emptied), and ``(path, source)`` pairs: the
+            object at ``path`` takes the geometry of the object at ``source``.
+        """
+        seen: dict[str, str] = {}
+        shared: list[tuple[str, str]] = []
+        out = []
+        for command in self.scene_commands():
+            digest = _geometry_digest(command)
+            if digest is None:
+                out.append(command)
+            elif digest in seen:
+                command = copy.deepcopy(command)
+                command["object"]["geometries"][0]["data"] = {"attributes": {}}
+                shared.append((command["path"], seen[digest]))
+                out.append(command)
+            else:
+                seen[digest] = command["path"]
+                out.append(command)
+        return out, shared
+
     def get_scene(self, title: str = "pinfollow") -> str:
         """The scene as one self-contained HTML page (what ``static_html()`` returns)."""
         viewer_js = (Path(zmqserver.VIEWER_ROOT) / "main.min.js").read_text(encoding="utf-8")
         viewer_js = viewer_js.replace("</script", "<\\/script")
-        blobs = [base64.b64encode(umsgpack.packb(c)).decode("ascii") for c in self.scene_commands()]
+        commands, shared = self.page_commands()
+        blobs = [base64.b64encode(umsgpack.packb(c)).decode("ascii") for c in commands]
         aim = ""
         if self.camera_target is not None:
             x, y, z = (float(v) for v in self.camera_target)
             # three.js axes are (x, z, -y) of the world.
             aim = f"viewer.controls.target.set({x!r}, {z!r}, {-y!r}); viewer.controls.update();"
         return _PAGE.format(
-            title=html.escape(title), viewer_js=viewer_js, commands=json.dumps(blobs), aim=aim
+            title=html.escape(title),
+            viewer_js=viewer_js,
+            commands=json.dumps(blobs),
+            shared=json.dumps(shared),
+            aim=aim,
         )
 
     def wait(self) -> None:
@@ -138,6 +173,30 @@ class SceneRecorder:
 
     def close(self) -> None:
         """Nothing to close."""
+
+
+def _geometry_digest(command: dict[str, Any]) -> str | None:
+    """A digest of the buffer geometry a ``set_object`` command carries, else ``None``."""
+    if command.get("type") != "set_object":
+        return None
+    geometries = command.get("object", {}).get("geometries", [])
+    if len(geometries) != 1 or geometries[0].get("type") != "BufferGeometry":
+        return None
+    data = geometries[0]["data"]
+    h = hashlib.sha1()
+    for key, attr in sorted(data.get("attributes", {}).items()):
+        h.update(key.encode())
+        h.update(_ext_bytes(attr["array"]))
+    if "index" in data:
+        h.update(b"index")
+        h.update(_ext_bytes(data["index"]["array"]))
+    return h.hexdigest()
+
+
+def _ext_bytes(array: Any) -> bytes:
+    if isinstance(array, umsgpack.Ext):
+        return bytes([array.type]) + array.data
+    return json.dumps(array).encode()
 
 
 _PAGE = """<!DOCTYPE html>
@@ -165,9 +224,19 @@ _PAGE = """<!DOCTYPE html>
     for (var i = 0; i < raw.length; i++) bytes[i] = raw.charCodeAt(i);
     viewer.handle_command_bytearray(bytes);
   }});
+  // a mesh drawn more than once is stored once: the copies take its geometry
+  var split = function (p) {{ return p.split("/").filter(function (x) {{ return x.length; }}); }};
+  {shared}.forEach(function (pair) {{
+    var copy = viewer.scene_tree.find(split(pair[0]).concat(["<object>"])).object;
+    var source = viewer.scene_tree.find(split(pair[1]).concat(["<object>"])).object;
+    copy.geometry.dispose();
+    copy.geometry = source.geometry;
+  }});
   {aim}
   viewer.set_dirty();
   window.viewer = viewer;
+  // when the scene was built [ms after the page started loading] (scripts/bench_pages.py)
+  document.body.setAttribute("data-scene-ms", performance.now().toFixed(1));
 }})();
 </script>
 </body>

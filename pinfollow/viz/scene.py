@@ -25,6 +25,7 @@ import pinocchio as pin
 
 from ..errors import UnknownFrameError
 from ..models.coupling import source_of
+from .meshes import DISPLAY_TOLERANCE, DisplayMesh, display_mesh, is_mesh
 
 ROOT = "pinfollow"
 ROBOT_NODE = f"{ROOT}/robot"
@@ -224,10 +225,10 @@ def _hex(rgba: RGBA) -> int:
     return (r << 16) | (g << 8) | b
 
 
-def _material(rgba: RGBA) -> Any:
+def _material(rgba: RGBA, **properties: Any) -> Any:
     import meshcat.geometry as mg
 
-    mat = mg.MeshLambertMaterial(color=_hex(rgba))
+    mat = mg.MeshLambertMaterial(color=_hex(rgba), **properties)
     if rgba[3] < 1.0:
         mat.transparent = True
         mat.opacity = float(rgba[3])
@@ -240,18 +241,59 @@ def _translation(p: np.ndarray) -> np.ndarray:
     return T
 
 
+def _mesh_geometry(mesh: DisplayMesh) -> Any:
+    """A meshcat geometry of ``mesh``: float32 vertices, 16-bit indices when they fit."""
+    import meshcat.geometry as mg
+    import umsgpack
+
+    class _Mesh(mg.Geometry):
+        def lower(self, object_data: Any) -> dict[str, Any]:
+            # msgpack extension codes of meshcat's viewer: 0x14 Uint16Array, 0x16 Uint32Array
+            small = len(mesh.vertices) <= 0xFFFF
+            index = np.asarray(mesh.faces, dtype=np.uint16 if small else np.uint32)
+            return {
+                "uuid": self.uuid,
+                "type": "BufferGeometry",
+                "data": {
+                    "attributes": {
+                        "position": mg.pack_numpy_array(
+                            np.asarray(mesh.vertices, dtype=np.float32).T
+                        )
+                    },
+                    "index": {
+                        "itemSize": 1,
+                        "type": "Uint16Array" if small else "Uint32Array",
+                        "array": umsgpack.Ext(0x14 if small else 0x16, index.tobytes()),
+                        "normalized": False,
+                    },
+                },
+            }
+
+    return _Mesh()
+
+
 class RobotScene:
     """The robot, its targets and its trail, drawn into a ``meshcat.Visualizer``.
+
+    Meshes are drawn from the triangles Pinocchio loaded (:mod:`pinfollow.viz.meshes`),
+    decimated within ``tolerance``, in the colour of their role whatever the file's own
+    materials; primitives (boxes, cylinders, spheres) by Pinocchio's ``MeshcatVisualizer``.
 
     Args:
         vis: The visualizer (connected to a server or to a :class:`SceneRecorder`).
         model: The kinematic model.
         visual_model: Its visual geometry (uncoloured; ``spec.colors`` are applied).
         spec: What to draw.
+        tolerance: Decimation tolerance of heavy meshes [m].
     """
 
     def __init__(
-        self, vis: Any, model: pin.Model, visual_model: pin.GeometryModel, spec: SceneSpec
+        self,
+        vis: Any,
+        model: pin.Model,
+        visual_model: pin.GeometryModel,
+        spec: SceneSpec,
+        tolerance: float = DISPLAY_TOLERANCE,
     ) -> None:
         from pinocchio.visualize import MeshcatVisualizer
 
@@ -259,11 +301,30 @@ class RobotScene:
         self.model = model
         self.spec = spec
         self._fid = frame_id(model, spec.frame)
-        colored = colored_visual_model(visual_model, spec.colors)
-        self.viz = MeshcatVisualizer(model, visual_model=colored)
+        self.visual_model = colored_visual_model(visual_model, spec.colors)
+        self.visual_data = self.visual_model.createData()
+        self.data = model.createData()
+        primitives = pin.GeometryModel()
+        for geom in self.visual_model.geometryObjects:
+            if not is_mesh(geom):
+                primitives.addGeometryObject(geom)
+        self.viz = MeshcatVisualizer(model, visual_model=primitives)
         self.viz.initViewer(viewer=vis)
         self.viz.loadViewerModel(rootNodeName=ROBOT_NODE)
         self.viz.setBackgroundColor("gray")
+        #: The mesh drawn for each mesh geometry, by geometry name.
+        self.meshes: dict[str, DisplayMesh] = {}
+        cache: dict[tuple[Any, ...], DisplayMesh] = {}
+        for geom, node in zip(self.visual_model.geometryObjects, self.visual_nodes, strict=True):
+            if is_mesh(geom):
+                import meshcat.geometry as mg
+
+                mesh = display_mesh(geom, tolerance, cache)
+                self.meshes[str(geom.name)] = mesh
+                rgba = spec.colors.get(str(geom.name), spec.palette.fixed)
+                self.vis[node].set_object(
+                    mg.Mesh(_mesh_geometry(mesh), _material(rgba, flatShading=True))
+                )
         self._nodes = self.visual_nodes
         self._current: int | None = None
         self._draw_targets()
@@ -271,10 +332,7 @@ class RobotScene:
     @property
     def visual_nodes(self) -> list[str]:
         """Scene paths of the robot's geometries (relative to the visualizer)."""
-        return [
-            self.viz.getViewerNodeName(g, pin.GeometryType.VISUAL)
-            for g in self.viz.visual_model.geometryObjects
-        ]
+        return [f"{ROBOT_NODE}/visuals/{g.name}" for g in self.visual_model.geometryObjects]
 
     def _draw_targets(self) -> None:
         import meshcat.geometry as mg
@@ -291,13 +349,13 @@ class RobotScene:
 
     def placements(self, q: np.ndarray) -> list[tuple[str, np.ndarray]]:
         """Scene path and 4×4 world transform of every robot geometry at ``q``."""
-        viz = self.viz
-        pin.forwardKinematics(self.model, viz.data, q)
-        pin.updateGeometryPlacements(self.model, viz.data, viz.visual_model, viz.visual_data)
+        pin.forwardKinematics(self.model, self.data, q)
+        pin.updateGeometryPlacements(self.model, self.data, self.visual_model, self.visual_data)
         out = []
-        for gid, geom in enumerate(viz.visual_model.geometryObjects):
-            T = viz.visual_data.oMg[gid].homogeneous.copy()
-            T[:3, :3] = T[:3, :3] * np.asarray(geom.meshScale)[None, :]  # meshes' own scale
+        for gid, geom in enumerate(self.visual_model.geometryObjects):
+            T = self.visual_data.oMg[gid].homogeneous.copy()
+            if not is_mesh(geom):  # a mesh's vertices carry its scale already
+                T[:3, :3] = T[:3, :3] * np.asarray(geom.meshScale)[None, :]
             out.append((self._nodes[gid], T))
         return out
 

@@ -102,6 +102,56 @@ def screenshot(
     raise PinfollowError(f"{failure} ({max(1, attempts)} attempt(s))")
 
 
+def dump_dom(
+    page: str | os.PathLike[str],
+    *,
+    virtual_time_ms: int | None = None,
+    chromium: str | None = None,
+    timeout: float = 60.0,
+) -> tuple[str, float]:
+    """The DOM of an HTML file after its scripts ran, read back from headless Chromium.
+
+    Args:
+        page: The HTML file.
+        virtual_time_ms: Page time to let pass first (``None``: dump after the load event).
+        chromium: The browser executable (default: :func:`find_chromium`).
+        timeout: Seconds before the browser is killed.
+
+    Returns:
+        The serialized DOM and the browser's wall-clock time [s] from start to exit.
+
+    Raises:
+        PinfollowError: No Chromium, or it did not finish within ``timeout``.
+    """
+    import time
+
+    exe = chromium or find_chromium()
+    if exe is None:
+        raise PinfollowError("no Chromium found (on Debian: apt-get install chromium)")
+    with tempfile.TemporaryDirectory(prefix="pinfollow-chromium-") as profile:
+        cmd = [exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--dump-dom"]
+        if virtual_time_ms is not None:
+            cmd.append(f"--virtual-time-budget={virtual_time_ms}")
+        cmd.append(Path(page).resolve().as_uri())
+        start = time.perf_counter()
+        proc = subprocess.Popen(
+            cmd,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+        try:
+            out, _ = proc.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+            raise PinfollowError(f"Chromium did not open {page} within {timeout:.0f} s") from None
+        elapsed = time.perf_counter() - start
+    return out.decode(errors="replace"), elapsed
+
+
 def _run_browser(cmd: list[str], timeout: float) -> tuple[int | None, bytes]:
     """Run a browser in its own session; kill the whole session after ``timeout`` s.
 

@@ -14,6 +14,7 @@ import threading
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 pytest.importorskip("meshcat")
@@ -162,13 +163,24 @@ def test_animation_keyframes_match_placements(arm):
     rows = np.array([0, 5, 10])
     current = np.array([0] * 6 + [1] * 5)
     anim = build_animation(scene, qs, rows, current, fps=30)
-    clips = {path.lower(): clip for path, clip in anim.clips.items()}
-    hand = clips["/meshcat/pinfollow/robot/visuals/hand_0"]
-    assert hand.tracks["position"].frames == [0, 1, 2]
+    hand = anim.tracks["/meshcat/pinfollow/robot/visuals/hand_0"]
     expected = frame_positions(arm.model, "hand", qs[rows])
-    np.testing.assert_allclose(np.array(hand.tracks["position"].values), expected, atol=1e-9)
-    marker = clips["/meshcat/" + CURRENT_TARGET_NODE].tracks["position"].values
+    np.testing.assert_allclose(hand["position"], expected, atol=1e-9)
+    # the quaternion track turns the hand as Pinocchio's placement does
+    data = arm.model.createData()
+    geom = arm.visual_model.geometryObjects[arm.visual_model.getGeometryId("hand_0")]
+    for quat, q in zip(hand["quaternion"], qs[rows], strict=True):
+        pin.forwardKinematics(arm.model, data, q)
+        R = data.oMi[geom.parentJoint].rotation @ geom.placement.rotation
+        np.testing.assert_allclose(pin.Quaternion(*np.roll(quat, 1)).matrix(), R, atol=1e-9)
+    marker = anim.tracks["/meshcat/" + CURRENT_TARGET_NODE]["position"]
     np.testing.assert_allclose(marker, scene.spec.targets[[0, 0, 1]])
+    # the base never moves: no track, it keeps the transform it was given
+    assert "/meshcat/pinfollow/robot/visuals/base_0" not in anim.tracks
+    lowered = {a["path"]: a["clip"] for a in anim.lower()}
+    track = lowered["/meshcat/pinfollow/robot/visuals/hand_0"]["tracks"][0]
+    assert track["name"] == ".position" and track["values"].type == 0x17  # float32
+    np.testing.assert_array_equal(np.frombuffer(track["times"].data, np.float32), [0, 1, 2])
 
 
 def decoded_commands(page: str) -> list[dict]:
@@ -190,8 +202,8 @@ def test_exported_page_is_self_contained_and_animated(run_dir, tmp_path):
     assert "/meshcat/pinfollow/robot/visuals/forearm_0" in paths
     # 1 s at 30 frames/s: frames 0..30.
     hand = next(a for a in anim["animations"] if a["path"].endswith("hand_0"))
-    times = [k["time"] for k in hand["clip"]["tracks"][0]["keys"]]
-    assert times == list(range(31))
+    times = np.frombuffer(hand["clip"]["tracks"][0]["times"].data, dtype=np.float32)
+    np.testing.assert_array_equal(times, np.arange(31))
     objects = {c["path"] for c in commands if c["type"] == "set_object"}
     assert {"/meshcat/pinfollow/trail", "/meshcat/pinfollow/targets/0"} <= objects
 
