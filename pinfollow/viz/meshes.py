@@ -13,9 +13,13 @@ their mean, and the triangles that collapse are dropped. Every displayed vertex 
 original vertex at most ``tolerance`` [m] from each vertex it stands for, so every point
 of the displayed surface is within ``tolerance`` of the original surface (a point
 ``Σ λ_i v'_i`` of a kept triangle lies within ``max |v'_i − v_i| ≤ tolerance`` of the
-original point ``Σ λ_i v_i``); the other way round (original to displayed) is measured,
-not bounded: :func:`surface_deviation` samples it, and tests/viz/test_meshes.py checks it
-on the bundled and example-robot-data models.
+original point ``Σ λ_i v_i``). The other way round (original to displayed) is not bounded
+by construction: a part thinner than a cube collapses and vanishes (a 5 mm cap of the
+UR5's shoulder did). So :func:`display_mesh` measures it: the decimated mesh is kept only
+when its bounding box is within ``tolerance`` of the original's on every axis and
+:data:`SAMPLES` points drawn on the original surface all lie within ``tolerance`` of it
+(:func:`surface_deviation`); otherwise decimation is tried again with half the tolerance,
+and after :data:`ATTEMPTS` tries the original mesh is drawn.
 """
 
 from __future__ import annotations
@@ -32,6 +36,10 @@ import pinocchio as pin
 DISPLAY_TOLERANCE = 1e-3
 #: Meshes with more triangles than this are decimated for display.
 DECIMATE_ABOVE = 2000
+#: Points sampled on the original surface to check a decimated mesh.
+SAMPLES = 400
+#: Decimations tried (halving the tolerance each time) before a mesh is drawn as it is.
+ATTEMPTS = 3
 
 
 @dataclass(frozen=True)
@@ -133,9 +141,26 @@ def display_mesh(
         return cache[key]
     mesh = mesh_of(geom)
     if len(mesh.faces) > DECIMATE_ABOVE:
-        mesh = decimate(mesh, tolerance)
+        mesh = faithful_decimation(mesh, tolerance)
     if cache is not None:
         cache[key] = mesh
+    return mesh
+
+
+def faithful_decimation(mesh: DisplayMesh, tolerance: float) -> DisplayMesh:
+    """:func:`decimate` whose result passes the checks of the module docstring, or ``mesh``."""
+    points = sample_surface(mesh, SAMPLES)
+    lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+    cell = tolerance
+    for _ in range(ATTEMPTS):
+        out = decimate(mesh, cell)
+        box = max(
+            float(np.max(np.abs(out.vertices.min(axis=0) - lo))),
+            float(np.max(np.abs(out.vertices.max(axis=0) - hi))),
+        )
+        if box <= tolerance and float(surface_deviation(points, out, tolerance).max()) <= tolerance:
+            return out
+        cell /= 2.0
     return mesh
 
 
