@@ -23,6 +23,7 @@ from matplotlib.colors import LogNorm
 
 import pinfollow as pf
 from pinfollow.batch.sweep import mismatch_matrix, mismatch_table, plot_mismatch, run_sweep
+from pinfollow.sim.plotting import joint_panel
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "configs" / "paper_3link.yaml"
@@ -60,18 +61,10 @@ def main() -> None:
     )
 
     fig, ax = plt.subplots(1, 3, figsize=(17, 4.6), constrained_layout=True)
-    colors = ["tab:blue", "tab:orange", "tab:green"]
-    for a, t_max, title in (
-        (ax[0], 40.0, "(b) joint angles, 0-40 s"),
-        (ax[1], 2.0, "(b) zoom on the onset, 0-2 s"),
-    ):
-        sel = ref.t <= t_max
-        for i, (name, c) in enumerate(zip(JOINTS, colors, strict=True)):
-            a.plot(ref.t[sel], ref.q[sel, i], "--", color=c, label=f"q{i + 1} {name}, centralized")
-            a.plot(lf.t[sel], lf.q[sel, i], "-", color=c, label=f"q{i + 1} {name}, leader-follower")
-        a.set_xlabel("time [s]")
-        a.set_ylabel("joint angle [rad]")
-        a.set_title(title)
+    runs = [(ref.t, ref.q, "--", "centralized"), (lf.t, lf.q, "-", "leader-follower")]
+    joint_panel(ax[0], runs, JOINTS, 40.0, "(b) joint angles, 0-40 s")
+    # the zoom draws q(t) - q(0), its y axis fitted to 0-2 s (the angles are radians apart)
+    joint_panel(ax[1], runs, JOINTS, 2.0, "(b) zoom on the onset, 0-2 s", relative=True)
     ax[0].legend(fontsize=7, ncol=2)
 
     Z = mismatch_matrix(mism.rows, MISMATCH, "leader.weights.elbow", "follower.weights.elbow")

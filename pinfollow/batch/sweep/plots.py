@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -15,10 +16,28 @@ def plot_sweep(
     result: SweepResult, path: str | os.PathLike[str], metric: str = "distance_error"
 ) -> Path | None:
     """A line plot (one grid key) or a heatmap (two keys) of ``metric``; ``None`` otherwise."""
+    fig = sweep_figure(result, metric)
+    if fig is None:
+        return None
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    try:
+        with atomic_open(path, "wb") as fh:
+            fig.savefig(fh, dpi=120, format="png")
+    finally:
+        plt.close(fig)
+    return path
+
+
+def sweep_figure(result: SweepResult, metric: str = "distance_error") -> Any:
+    """The figure of :func:`plot_sweep` (axes labelled with units), or ``None``."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from ...sim.plotting import axis_label
 
     keys = list(result.grid)
     if len(keys) not in (1, 2):
@@ -26,7 +45,6 @@ def plot_sweep(
     ok = [r for r in result.rows if r["status"] == "done" and metric in r]
     if not ok:
         return None
-    path = Path(path)
     if len(keys) == 1:
         (k,) = keys
         values = result.grid[k]
@@ -37,8 +55,8 @@ def plot_sweep(
         ax.plot(xs, ys, "o-")
         if not numeric:
             ax.set_xticks(xs, [str(v) for v in values])
-        ax.set_xlabel(k)
-        ax.set_ylabel(metric)
+        ax.set_xlabel(axis_label(k))
+        ax.set_ylabel(axis_label(metric))
     else:
         k1, k2 = keys
         v1, v2 = result.grid[k1], result.grid[k2]
@@ -49,17 +67,12 @@ def plot_sweep(
         im = ax.imshow(Z, origin="lower", aspect="auto", cmap="viridis")
         ax.set_xticks(range(len(v2)), [str(v) for v in v2])
         ax.set_yticks(range(len(v1)), [str(v) for v in v1])
-        ax.set_xlabel(k2)
-        ax.set_ylabel(k1)
-        fig.colorbar(im, ax=ax, label=metric)
+        ax.set_xlabel(axis_label(k2))
+        ax.set_ylabel(axis_label(k1))
+        fig.colorbar(im, ax=ax, label=axis_label(metric))
         for i in range(len(v1)):
             for j in range(len(v2)):
                 if np.isfinite(Z[i, j]):
                     ax.text(j, i, f"{Z[i, j]:.3g}", ha="center", va="center", fontsize=7, color="w")
     ax.set_title(f"{metric} over the grid")
-    try:
-        with atomic_open(path, "wb") as fh:
-            fig.savefig(fh, dpi=120, format="png")
-    finally:
-        plt.close(fig)
-    return path
+    return fig
