@@ -47,12 +47,12 @@ def test_decimated_vertices_are_original_vertices_within_the_tolerance(ur5):
     assert len(out.faces) < 0.8 * len(mesh.faces)  # it is lighter
     V, W = mesh.vertices.astype(float), out.vertices.astype(float)
     # every kept vertex is one of the originals
-    d_kept = np.min(np.linalg.norm(W[:, None, :] - V[None, ::1, :], axis=2), axis=1)
-    assert d_kept.max() == 0.0
+    originals = {tuple(v) for v in mesh.vertices.tolist()}
+    assert all(tuple(w) in originals for w in out.vertices.tolist())
     # each kept triangle's corners stand for original corners within the tolerance: the
     # kept triangles are those of the original with each corner moved by at most that
     moved = []
-    for tri in mesh.faces[:2000]:
+    for tri in mesh.faces[::50]:
         corners = V[tri]
         near = np.min(np.linalg.norm(W[None, :, :] - corners[:, None, :], axis=2), axis=1)
         moved.append(near.max())
