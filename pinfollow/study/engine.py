@@ -241,6 +241,11 @@ class Loop:
                 self.tick += behind
         return now, late
 
+    def _restart_clock(self) -> None:
+        """Deadlines from now on (after a set-up that took longer than a tick)."""
+        self.ticker.start()
+        self.tick = 0
+
     def note(self, text: str) -> None:
         """An event for the operator's page."""
         self.events.append(f"{time.strftime('%H:%M:%S')} {text}")
@@ -301,6 +306,7 @@ class Loop:
             SessionAborted: The operator aborted.
         """
         if self.unattended:
+            self._restart_clock()
             return
         self.note("waiting for the operator's start")
         while True:
@@ -310,6 +316,7 @@ class Loop:
                 raise SessionAborted("aborted before the first block")
             if "start" in actions:
                 self.note("started")
+                self._restart_clock()
                 return
 
     def rest(self, seconds: float, note: str, ready: Callable[[], bool] | None = None, **status: Any) -> None:
@@ -426,135 +433,144 @@ class Loop:
                 info={"n_targets": len(targets), "target_duration": hold, **ctrl.run_info()},
             )  # fmt: skip
 
-        while k < n_rows:
-            now, late = self._wait_tick()
-            out.ticks += 1
-            out.late += late
-            out.rate.tick(now)
-            actions = self.operator.take()
-            if "abort" in actions:
-                out.status = "aborted"
-                out.events.append({"t": k * dt, "event": "aborted by the operator"})
-                out.trajectory = trajectory(k) if k >= 2 else None
-                self.note(f"block {block.index} aborted")
-                return out
-            if "repeat" in actions:
-                out.status = "repeat"
-                out.events.append({"t": k * dt, "event": "repeat asked by the operator"})
-                self.note(f"block {block.index} will be repeated")
-                return out
-            if "pause" in actions and mode == "block":
-                mode = "paused"
-                out.events.append({"t": k * dt, "event": "paused"})
-                self.note("paused")
-            reading = self.person.latest()
-            silent = reading is None or (
-                not self.person.simulated and now - reading.received > self.input_timeout
-            )
-            if mode == "block" and silent:
-                mode, held_since = "held", now
-                out.events.append({"t": k * dt, "event": "input stopped: follower held"})
-                self.note(f"input stopped at t = {k * dt:.2f} s: the follower is held")
-            if mode == "held" and not silent and (self.unattended or "resume" in actions):
-                mode = "block"
-                q_prev = None  # the follower starts again from rest
-                ctrl.reset()
-                out.events.append({"t": k * dt, "event": f"input back after {now - held_since:.2f} s"})
-                self.note("input back: resumed")
-            if mode == "paused" and ("resume" in actions or "start" in actions):
-                mode = "block"
-                q_prev = None
-                ctrl.reset()
-                out.events.append({"t": k * dt, "event": "resumed"})
-                self.note("resumed")
-            if mode != "block":
-                if mode == "held":
-                    out.held_ticks += 1
-                else:
-                    out.paused_ticks += 1
-                note = "input stopped" if mode == "held" and silent else (
-                    "input back: press resume" if mode == "held" else ""
-                )  # fmt: skip
-                self._idle_tick(mode, now, note, **status, target_index=int(index_rec[min(k, n)]) + 1,
-                                elapsed=k * dt)  # fmt: skip
-                continue
+        try:
+            while k < n_rows:
+                now, late = self._wait_tick()
+                out.ticks += 1
+                out.late += late
+                out.rate.tick(now)
+                actions = self.operator.take()
+                if "abort" in actions:
+                    out.status = "aborted"
+                    out.events.append({"t": k * dt, "event": "aborted by the operator"})
+                    out.trajectory = trajectory(k) if k >= 2 else None
+                    self.note(f"block {block.index} aborted")
+                    return out
+                if "repeat" in actions:
+                    out.status = "repeat"
+                    out.events.append({"t": k * dt, "event": "repeat asked by the operator"})
+                    self.note(f"block {block.index} will be repeated")
+                    return out
+                if "pause" in actions and mode == "block":
+                    mode = "paused"
+                    out.events.append({"t": k * dt, "event": "paused"})
+                    self.note("paused")
+                reading = self.person.latest()
+                silent = reading is None or (
+                    not self.person.simulated and now - reading.received > self.input_timeout
+                )
+                if mode == "block" and silent:
+                    mode, held_since = "held", now
+                    out.events.append({"t": k * dt, "event": "input stopped: follower held"})
+                    self.note(f"input stopped at t = {k * dt:.2f} s: the follower is held")
+                if mode == "held" and not silent and (self.unattended or "resume" in actions):
+                    mode = "block"
+                    q_prev = None  # the follower starts again from rest
+                    ctrl.reset()
+                    out.events.append({"t": k * dt, "event": f"input back after {now - held_since:.2f} s"})
+                    self.note("input back: resumed")
+                if mode == "paused" and ("resume" in actions or "start" in actions):
+                    mode = "block"
+                    q_prev = None
+                    ctrl.reset()
+                    out.events.append({"t": k * dt, "event": "resumed"})
+                    self.note("resumed")
+                if mode != "block":
+                    if mode == "held":
+                        out.held_ticks += 1
+                    else:
+                        out.paused_ticks += 1
+                    note = "input stopped" if mode == "held" and silent else (
+                        "input back: press resume" if mode == "held" else ""
+                    )  # fmt: skip
+                    self._idle_tick(mode, now, note, **status, target_index=int(index_rec[min(k, n)]) + 1,
+                                    elapsed=k * dt)  # fmt: skip
+                    continue
 
-            # -- tick k of the block --
-            assert reading is not None
-            if first_count is None:
-                first_count = reading.count - 1
-            out.samples_received = reading.count - first_count
-            fresh = reading.count != last_count
-            if fresh:
-                out.samples_used += 1
-            else:
-                stale_rec[k] = 1.0
-                out.stale_rows += 1
-            last_count = reading.count
-            t_k = t_rec[k]
-            x_d = xd_rec[k]
-            target_i = int(index_rec[k])
-            who = followers[target_i]
-            if who != segment_follower:
-                out.segments.append((segment_start, k - 1, segment_follower))
-                segment_start, segment_follower = k, who
-                ctrl = scenarios[who].controller
-                ctrl.reset()
-                q_prev = None
-            q = np.array(reading.q, dtype=float)
-            if reading.occluded and not np.all(np.isfinite(q)):
-                occl_rec[k] = 1.0
-                out.occluded_rows += 1
-                q = last_person.copy() if last_person is not None else q_start.copy()
-            last_person = q.copy()
-            if not live_hc:
-                q[foll_q] = q_follow
-            J6 = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
-            pos_rec[k] = data.oMf[fid].translation
-            observed = None
-            if q_prev is not None and qdot_prev is not None and J_prev is not None:
-                if not self.person.simulated:
-                    step = pin.difference(model, q_prev, q) / dt
-                    qdot_prev[person_v] = step[person_v]
-                    qdot_rec[k - 1] = qdot_prev
-                    vel_rec[k - 1] = J_prev[:3] @ qdot_prev
-                observed = (J_prev[:3] @ qdot_prev)[rows]
-            qdot = qdot_rec[k]
-            u = self.person.plan(q, x_d, float(t_k))
-            if u is not None:
-                qdot[lead] = u
-            elif qdot_prev is not None:
-                qdot[person_v] = qdot_prev[person_v]  # the person's last velocity, until the next sample
-            if live_hc:
-                pass  # the person moves the follower's joints too
-            else:
-                if ctrl.knows_target:
-                    ctrl.set_target(x_d)
-                qdot[foll] = ctrl.step(q, observed, dt, qdot)
-            vF_rec[k] = ctrl.v_F
-            if diag_names:
-                diag_rec[k] = ctrl.last_record
-            vel_rec[k] = J6[:3] @ qdot
-            q_rec[k] = q
-            done = time.perf_counter()
-            out.input_to_command.add((done - now) * 1e6)
-            out.input_age.add(max(0.0, now - reading.received) * 1e6)
-            chain, hand = self.view.points(q)
-            self.shown = (chain, hand)
-            self.last_q = q
-            self._publish("block", {
-                "t_cmd": time.time(), "chain": chain, "hand": hand,
-                "target": self.view.target(x_d, rows, q),
-            })  # fmt: skip
-            if self.push_lsl is not None:
-                self.push_lsl(x_d, pos_rec[k, rows], q, condition_code, block.index, phase, target_i + 1)
-            self._send_status(now, mode="block", note="", **status, target_index=target_i + 1, elapsed=float(t_k))
-            if k < n:
-                self.person.advance(q, qdot, dt)
-                q_next = pin.integrate(model, q, qdot * dt)
-                q_follow = q_next[foll_q].copy()
-            q_prev, J_prev, qdot_prev = q, J6.copy(), qdot.copy()
-            k += 1
+                # -- tick k of the block --
+                assert reading is not None
+                if first_count is None:
+                    first_count = reading.count - 1
+                out.samples_received = reading.count - first_count
+                fresh = reading.count != last_count
+                if fresh:
+                    out.samples_used += 1
+                else:
+                    stale_rec[k] = 1.0
+                    out.stale_rows += 1
+                last_count = reading.count
+                t_k = t_rec[k]
+                x_d = xd_rec[k]
+                target_i = int(index_rec[k])
+                who = followers[target_i]
+                if who != segment_follower:
+                    out.segments.append((segment_start, k - 1, segment_follower))
+                    segment_start, segment_follower = k, who
+                    ctrl = scenarios[who].controller
+                    ctrl.reset()
+                    q_prev = None
+                q = np.array(reading.q, dtype=float)
+                if reading.occluded and not np.all(np.isfinite(q)):
+                    occl_rec[k] = 1.0
+                    out.occluded_rows += 1
+                    q = last_person.copy() if last_person is not None else q_start.copy()
+                last_person = q.copy()
+                if not live_hc:
+                    q[foll_q] = q_follow
+                J6 = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+                pos_rec[k] = data.oMf[fid].translation
+                observed = None
+                if q_prev is not None and qdot_prev is not None and J_prev is not None:
+                    if not self.person.simulated:
+                        step = pin.difference(model, q_prev, q) / dt
+                        qdot_prev[person_v] = step[person_v]
+                        qdot_rec[k - 1] = qdot_prev
+                        vel_rec[k - 1] = J_prev[:3] @ qdot_prev
+                    observed = (J_prev[:3] @ qdot_prev)[rows]
+                qdot = qdot_rec[k]
+                u = self.person.plan(q, x_d, float(t_k))
+                if u is not None:
+                    qdot[lead] = u
+                elif qdot_prev is not None:
+                    qdot[person_v] = qdot_prev[person_v]  # the person's last velocity, until the next sample
+                if live_hc:
+                    pass  # the person moves the follower's joints too
+                else:
+                    if ctrl.knows_target:
+                        ctrl.set_target(x_d)
+                    qdot[foll] = ctrl.step(q, observed, dt, qdot)
+                vF_rec[k] = ctrl.v_F
+                if diag_names:
+                    diag_rec[k] = ctrl.last_record
+                vel_rec[k] = J6[:3] @ qdot
+                q_rec[k] = q
+                done = time.perf_counter()
+                out.input_to_command.add((done - now) * 1e6)
+                out.input_age.add(max(0.0, now - reading.received) * 1e6)
+                chain, hand = self.view.points(q)
+                self.shown = (chain, hand)
+                self.last_q = q
+                self._publish("block", {
+                    "t_cmd": time.time(), "chain": chain, "hand": hand,
+                    "target": self.view.target(x_d, rows, q),
+                })  # fmt: skip
+                if self.push_lsl is not None:
+                    self.push_lsl(x_d, pos_rec[k, rows], q, condition_code, block.index, phase, target_i + 1)
+                self._send_status(now, mode="block", note="", **status, target_index=target_i + 1, elapsed=float(t_k))
+                if k < n:
+                    self.person.advance(q, qdot, dt)
+                    q_next = pin.integrate(model, q, qdot * dt)
+                    q_follow = q_next[foll_q].copy()
+                q_prev, J_prev, qdot_prev = q, J6.copy(), qdot.copy()
+                k += 1
+        except BaseException as exc:
+            # what was recorded leaves with the exception (Ctrl-C, a fault): kept by the session
+            out.status = "interrupted"
+            out.trajectory = trajectory(k) if k >= 2 else None
+            out.events.append({"t": k * dt, "event": f"stopped: {type(exc).__name__}"})
+            exc.block_outcome = out  # type: ignore[attr-defined]
+            self.current = None
+            raise
         out.segments.append((segment_start, n_rows - 1, segment_follower))
         out.trajectory = trajectory(n_rows)
         self.current = None

@@ -13,12 +13,15 @@ and keeps what it received for the session's raw record.
 
 from __future__ import annotations
 
+import csv
 import math
+import os
 import threading
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -117,6 +120,7 @@ class SimulatedPerson(PersonInput):
         self.measured = tuple(scenario.partition.leader_names)
         scenario.leader.reset()
         self._q = np.array(q0, dtype=float)
+        self._count += 1
         caps = scenario.leader_speed_limit
         self._caps = None if caps is None else [float(c) for c in caps]
         self._shape = (scenario.partition.n_leader,)
@@ -124,7 +128,6 @@ class SimulatedPerson(PersonInput):
     def latest(self) -> Reading | None:  # noqa: D102
         if self._q is None:
             return None
-        self._count += 1
         now = time.perf_counter()
         return Reading(self._q.copy(), now, now, self._count)
 
@@ -136,6 +139,7 @@ class SimulatedPerson(PersonInput):
     def advance(self, q: np.ndarray, qdot: np.ndarray, dt: float) -> None:  # noqa: D102
         assert self._scenario is not None
         self._q = pin.integrate(self._scenario.robot.model, q, qdot * dt)
+        self._count += 1
 
 
 @dataclass
@@ -272,3 +276,77 @@ def _joint_columns(model: pin.Model, labels: Sequence[str], where: str) -> np.nd
             )
         out.append(model.joints[model.getJointId(joint)].idx_q)
     return np.asarray(out, dtype=int)
+
+
+class ReplayedJointAngles(PersonInput):
+    """A recorded CSV of ``t`` and ``q.<joint>`` columns, replayed in real time.
+
+    Each block replays the file from its first row: at ``s`` seconds into the block the
+    newest sample is the last row with ``t − t₀ ≤ s``. After the last row no new sample
+    comes: the input stops, as a live one would.
+
+    Args:
+        path: The CSV file (``pinfollow ik``'s trajectory.csv is one).
+        model: The config's model.
+        q0: The configuration the unmeasured coordinates keep.
+
+    Raises:
+        PinfollowError: Unreadable, no ``t`` column, a column that names no joint, not a
+            finite number, times not increasing.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], model: pin.Model, q0: np.ndarray):
+        self.name = str(path)
+        path = Path(path)
+        try:
+            with open(path, newline="") as fh:
+                rows = list(csv.reader(fh))
+        except (OSError, UnicodeDecodeError) as exc:
+            raise PinfollowError(f"--input {path}: cannot read it ({exc})") from None
+        if len(rows) < 3 or "t" not in rows[0]:
+            raise PinfollowError(
+                f"--input {path}: expected a CSV whose header has t and q.<joint> columns "
+                "and at least two rows"
+            )
+        header = rows[0]
+        labels = [h for h in header if h.startswith("q.")]
+        if not labels:
+            raise PinfollowError(f"--input {path}: no q.<joint> column (header: {', '.join(header)})")
+        cols = [header.index("t")] + [header.index(h) for h in labels]
+        try:
+            data = np.array([[float(r[c]) for c in cols] for r in rows[1:] if r], dtype=float)
+        except (ValueError, IndexError) as exc:
+            raise PinfollowError(f"--input {path}: a row that is not numbers ({exc})") from None
+        if not np.all(np.isfinite(data)):
+            bad = int(np.argwhere(~np.isfinite(data))[0][0]) + 2
+            raise PinfollowError(f"--input {path}: line {bad}: not a finite number")
+        if np.any(np.diff(data[:, 0]) <= 0):
+            raise PinfollowError(f"--input {path}: the times in column t must increase")
+        self.labels = labels
+        self._columns = _joint_columns(model, labels, f"--input {path}")
+        self.measured = tuple(lb[2:] for lb in labels)
+        self._t = data[:, 0] - data[0, 0]
+        self._values = data[:, 1:]
+        self._q0 = np.array(q0, dtype=float)
+        self._start: float | None = None
+        self._used = 0
+
+    def begin_block(self, scenario: Scenario, q0: np.ndarray) -> None:  # noqa: D102
+        self._start = time.perf_counter()
+        self._used = 0
+
+    def latest(self) -> Reading | None:  # noqa: D102
+        if self._start is None:
+            return None
+        s = time.perf_counter() - self._start
+        i = int(np.searchsorted(self._t, s, side="right")) - 1
+        if i < 0:
+            return None
+        self._used = max(self._used, i + 1)
+        q = self._q0.copy()
+        q[self._columns] = self._values[i]
+        return Reading(q, self._start + float(self._t[i]), float(self._t[i]), i + 1)
+
+    def raw(self) -> tuple[list[str], np.ndarray, np.ndarray]:  # noqa: D102
+        n = self._used
+        return list(self.labels), self._t[:n].copy(), self._values[:n].copy()
