@@ -67,6 +67,13 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         action="store_true",
         help="start and resume without the operator (a dry run with --input sim)",
     )
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        metavar="X",
+        help="--input sim: run X times faster than real time (a quick dry run; default 1)",
+    )
     p.add_argument("--no-personalise", action="store_true", help="no fit and no validation block")
     p.add_argument(
         "--input-timeout",
@@ -142,7 +149,10 @@ def cmd_study(args: argparse.Namespace) -> int:
         input_timeout=args.input_timeout if args.input_timeout > 0 else 0.5,
         open_browser=args.open,
         fit_args=args.fit_arg,
+        speed=args.speed,
     )
+    if not (args.speed > 0 and math.isfinite(args.speed)):
+        raise ConfigError(f"--speed expects a positive number, got {args.speed!r}")
     person = make_input(args.input, args.config, overrides, args.lsl_input)
     study = Study(args.config, person, options, overrides)  # type: ignore[arg-type]
     record = study.run()

@@ -159,7 +159,8 @@ class Loop:
 
     Args:
         view: The chain's geometry (the page's points).
-        rate_hz: The loop's rate [Hz] (``1/simulation.dt``).
+        rate_hz: The loop's rate [Hz]: ``1/simulation.dt``, or a multiple of it for a dry
+            run faster than real time (``--speed``).
         person: The input.
         publish_state: Sends the participant's page its newest state.
         publish_status: Sends the operator's page its newest status.
@@ -189,7 +190,7 @@ class Loop:
         self.ticker = Ticker(rate_hz)
         self.ticker.start()
         self.tick = 0
-        self.dt = 1.0 / rate_hz
+        self.dt = 1.0 / rate_hz  # the period of a tick [s] (the block's step is its config's dt)
         self.person = person
         self.publish_state = publish_state
         self.publish_status = publish_status

@@ -83,6 +83,7 @@ class StudyOptions:
     input_timeout: float = DEFAULT_INPUT_TIMEOUT
     open_browser: bool = False
     fit_args: Sequence[str] = ()
+    speed: float = 1.0
 
 
 class SessionLock:
@@ -171,6 +172,11 @@ class Study:
         )  # fmt: skip
         self.order = order
         self.blocks = plan_blocks(order, self.configs, self.participant, options.training)
+        if options.speed != 1.0 and not person.simulated:
+            raise ConfigError(
+                f"--speed {options.speed:g}: only a simulated participant (--input sim) runs "
+                "faster than real time"
+            )
         self.personalise = (
             options.personalise and "HC" in self.configs and "PC" in self.configs
         )
@@ -259,7 +265,7 @@ class Study:
                 )  # fmt: skip
                 push = outlet.push
             loop = Loop(
-                view, 1.0 / self.dt, self.person, display.publish_state, display.publish_status,
+                view, self.options.speed / self.dt, self.person, display.publish_state, display.publish_status,
                 push, operator, self.participant, self.options.input_timeout,
                 self.options.unattended,
             )  # fmt: skip

@@ -1,0 +1,66 @@
+"""Shared pieces of the study's tests: a short experiment config, ports, processes."""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+REPO = Path(__file__).resolve().parents[2]
+EXPERIMENT = REPO / "configs" / "experiment_3link.yaml"
+
+
+def short_config(tmp_path: Path, targets: int = 2, hold: float = 1.0, **top: object) -> Path:
+    """The experiment's config with ``targets`` of its targets held ``hold`` s each."""
+    cfg = yaml.safe_load(EXPERIMENT.read_text())
+    cfg["model"]["urdf"] = str((EXPERIMENT.parent / cfg["model"]["urdf"]).resolve())
+    cfg["task"]["targets"] = cfg["task"]["targets"][:targets]
+    cfg["task"]["target_duration"] = hold
+    cfg.update(top)
+    path = tmp_path / "short.yaml"
+    path.write_text(yaml.safe_dump(cfg, sort_keys=False))
+    return path
+
+
+def free_port() -> int:
+    """A TCP port nothing listens on now (on 127.0.0.1)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def study_command(config: Path, out: Path, participant: str, *args: str) -> list[str]:
+    """``pinfollow study`` as a child process's command line."""
+    return [
+        sys.executable, "-m", "pinfollow", "study", str(config), "--participant", participant,
+        "--out", str(out), *args,
+    ]  # fmt: skip
+
+
+def run_study(config: Path, out: Path, participant: str, *args: str, timeout: float = 120):
+    """Run ``pinfollow study`` to its end; returns the process's result."""
+    return subprocess.run(
+        study_command(config, out, participant, *args),
+        capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL,
+    )  # fmt: skip
+
+
+def read_session(out: Path, participant: str) -> dict:
+    """The session's session.json."""
+    return json.loads((out / participant / "session.json").read_text())
+
+
+def wait_for(predicate, timeout: float, what: str, every: float = 0.05):  # noqa: ANN001
+    """Poll ``predicate()`` until it is true (returns its value) or fail after ``timeout`` s."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(every)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
