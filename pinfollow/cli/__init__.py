@@ -1,7 +1,7 @@
 """The ``pinfollow`` command line: one module per command.
 
 The commands: ``run``, ``check``, ``configs``, ``models``, ``view``, ``sweep``,
-``experiment``, ``fit``, ``serve``, ``device``, ``ik``. A command module has ``add_parser(sub)`` (its
+``experiment``, ``fit``, ``serve``, ``device``, ``ik``, ``study``. A command module has ``add_parser(sub)`` (its
 arguments and its handler) and the handler itself; what several commands share is in
 :mod:`pinfollow.cli.common`.
 

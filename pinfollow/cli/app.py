@@ -17,12 +17,12 @@ from collections.abc import Sequence
 
 from ..batch.signals import terminate_as_interrupt
 from ..errors import PinfollowError, Terminated
-from . import check, configs, device, experiment, fit, ik, models, run, serve, sweep, view
+from . import check, configs, device, experiment, fit, ik, models, run, serve, study, sweep, view
 from .common import EXIT_USER_ERROR, add_debug
 
 #: The commands in the order ``pinfollow --help`` lists them: each module adds its
 #: subparser with its handler (``add_parser``).
-COMMANDS = (run, check, models, configs, view, sweep, experiment, fit, serve, device, ik)
+COMMANDS = (run, check, models, configs, view, sweep, experiment, fit, serve, device, ik, study)
 
 
 def build_parser() -> argparse.ArgumentParser:

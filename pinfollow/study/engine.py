@@ -33,8 +33,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..bridge.timing import LatencyHistogram, RateMeter, Ticker
-from ..scenario import Scenario
-from ..trajectory import Trajectory, coordinate_names
+from ..sim.scenario import Scenario
+from ..sim.trajectory import Trajectory, coordinate_names
 from .inputs import PersonInput, Reading
 from .protocol import Block
 from .scene import ChainView

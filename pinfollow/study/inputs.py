@@ -28,8 +28,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import PinfollowError
-from ..loop import leader_command
-from ..scenario import Scenario
+from ..sim.loop import leader_command
+from ..sim.scenario import Scenario
 
 #: Silence of a live input after which the follower is held and the operator told [s].
 DEFAULT_INPUT_TIMEOUT = 0.5

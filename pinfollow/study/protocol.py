@@ -84,7 +84,7 @@ def condition_configs(
     """
     from ..config import apply_overrides
     from ..errors import suggest
-    from ..experiment import CONDITIONS, own_condition
+    from ..batch.experiment import CONDITIONS, own_condition
 
     table: dict[str, dict[str, Any]] = {c: dict(o) for c, o in CONDITIONS.items()}
     base = copy.deepcopy(dict(cfg))

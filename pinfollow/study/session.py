@@ -94,7 +94,7 @@ class SessionLock:
     """
 
     def __init__(self, folder: Path):
-        from ..pids import pid_alive
+        from ..files.pids import pid_alive
 
         self.path = folder / LOCK_NAME
         folder.mkdir(parents=True, exist_ok=True)
@@ -149,7 +149,7 @@ class Study:
         options: StudyOptions,
         overrides: Mapping[str, Any] | None = None,
     ):
-        from ..bundled import resolve_config
+        from ..models.bundled import resolve_config
         from ..config import apply_overrides, read_yaml
 
         self.options = options
@@ -220,7 +220,7 @@ class Study:
         return {"blocks": []}
 
     def _write_record(self, status: str) -> None:
-        from ..files import write_json
+        from ..files.atomic import write_json
 
         self.record["status"] = status
         rec = {k: v for k, v in self.record.items() if k != "order_state"}
@@ -255,7 +255,7 @@ class Study:
             display.set_scene(view.scene(np.asarray(sc.q0), all_targets, sc.task.axis_index))
             push = None
             if self.options.lsl_name:
-                from ..trajectory import coordinate_names
+                from ..sim.trajectory import coordinate_names
                 from .state_outlet import StateOutlet
 
                 outlet = StateOutlet(
@@ -371,8 +371,8 @@ class Study:
     ) -> None:
         """The block's run folder and its entry of session.json."""
         from ..config import dump_config
-        from ..files import write_json, write_text
-        from ..runfolder import RunFolder
+        from ..files.atomic import write_json, write_text
+        from ..files.runfolder import RunFolder
 
         entry: dict[str, Any] = {
             "index": block.index, "kind": block.kind, "condition": block.condition,
@@ -520,7 +520,7 @@ class _Incomplete(Exception):
 
 
 def _write_raw(path: Path, names: Sequence[str], times: np.ndarray, values: np.ndarray) -> None:
-    from ..files import atomic_open
+    from ..files.atomic import atomic_open
 
     with atomic_open(path) as fh:
         fh.write(",".join(["t", *names]) + "\n")
@@ -538,7 +538,7 @@ def compare_followers(outcome: BlockOutcome, objective: Sequence[str], hold: flo
     margin (10 %).
     """
     from ..fit.objective import DEFAULT_MARGIN, objective_value, violations
-    from ..metrics import compute_metrics
+    from ..sim.metrics import compute_metrics
 
     traj = outcome.trajectory
     assert traj is not None
@@ -571,7 +571,7 @@ def compare_followers(outcome: BlockOutcome, objective: Sequence[str], hold: flo
 
 
 def _cut(traj: Any, a: int, b: int) -> Any:
-    from ..trajectory import Trajectory
+    from ..sim.trajectory import Trajectory
 
     return Trajectory(
         t=traj.t[a:b] - traj.t[a], q=traj.q[a:b], qdot=traj.qdot[a:b], x=traj.x[a:b],

@@ -1,4 +1,4 @@
-"""``pinfollow study CONFIG --participant ID ...``: the command line of the study."""
+"""``pinfollow study CONFIG --participant ID ...``: the paper's experiment with a person (docs/study.md)."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 from ..errors import ConfigError, PinfollowError
+from .common import add_debug, add_overrides, parse_pairs
 
 
 def _seconds(text: str) -> float:
@@ -21,8 +22,8 @@ def _seconds(text: str) -> float:
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Add ``study`` to the subcommands of ``pinfollow``."""
-    from .display import DEFAULT_PORT
-    from .inputs import DEFAULT_INPUT_TIMEOUT
+    from ..study.display import DEFAULT_PORT
+    from ..study.inputs import DEFAULT_INPUT_TIMEOUT
 
     p = sub.add_parser(
         "study",
@@ -89,10 +90,9 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         metavar="ARG",
         help="an argument of the fit step's 'pinfollow fit' (repeat), e.g. --fit-arg=--jobs=2",
     )
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
-    p.add_argument(
-        "--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks of errors"
-    )
+    add_overrides(p)
+    add_debug(p)
+    p.set_defaults(handler=cmd_study)
     return p
 
 
@@ -102,7 +102,7 @@ def make_input(spec: str, config: str, overrides: dict, stream: str | None) -> o
     Raises:
         PinfollowError: An unreadable file, no such stream.
     """
-    from .inputs import LslJointAngles, ReplayedJointAngles, SimulatedPerson
+    from ..study.inputs import LslJointAngles, ReplayedJointAngles, SimulatedPerson
 
     if spec == "sim":
         return SimulatedPerson()
@@ -122,8 +122,8 @@ def make_input(spec: str, config: str, overrides: dict, stream: str | None) -> o
 
 def cmd_study(args: argparse.Namespace) -> int:
     """``pinfollow study``: run one participant's session."""
-    from .display import parse_display
-    from .session import Study, StudyOptions, check_participant
+    from ..study.display import parse_display
+    from ..study.session import Study, StudyOptions, check_participant
 
     check_participant(args.participant)
     conditions = None
@@ -131,9 +131,7 @@ def cmd_study(args: argparse.Namespace) -> int:
         conditions = [c.strip() for c in args.conditions.split(",") if c.strip()]
         if not conditions:
             raise ConfigError(f"--conditions expects a comma-separated list, got {args.conditions!r}")
-    from ..cli import _pairs
-
-    overrides = _pairs(args.overrides, "--set")
+    overrides = parse_pairs(args.overrides, "--set")
     options = StudyOptions(
         participant=args.participant,
         conditions=conditions,
