@@ -165,6 +165,32 @@ def own_condition(
     return name, overrides, own
 
 
+def condition_table(
+    cfg: Mapping[str, Any], base_dir: str, file: str | None = None
+) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+    """The config each condition starts from, and each condition's overrides.
+
+    The paper's conditions (:data:`CONDITIONS`), then the config's own follower when it is
+    none of them (:func:`own_condition`). The paper's followers do not take the class's
+    own keys: they run from the config without them (the returned config), and the class's
+    condition puts them back. ``pinfollow experiment`` and ``pinfollow study`` build every
+    condition from this table.
+
+    Returns:
+        The config the overrides apply to, and ``{condition: overrides}`` in order.
+    """
+    table: dict[str, dict[str, Any]] = {c: dict(o) for c, o in CONDITIONS.items()}
+    own = own_condition(cfg, base_dir, file)
+    out = dict(cfg)
+    if own is not None:
+        name, own_overrides, own_keys = own
+        out = copy.deepcopy(out)
+        for key in own_keys:
+            out["follower"].pop(key, None)
+        table[name] = own_overrides
+    return out, table
+
+
 def run_experiment(
     config: str | os.PathLike[str] | Mapping[str, Any],
     *,
@@ -210,16 +236,7 @@ def run_experiment(
     file = None if isinstance(config, Mapping) else str(resolve_config(config))
     # overrides first: they may change the median participant the others are drawn around
     cfg = apply_overrides(cfg, overrides, file=file)
-    table: dict[str, dict[str, Any]] = {c: dict(o) for c, o in CONDITIONS.items()}
-    own = own_condition(cfg, base, file)
-    if own is not None:
-        name, own_overrides, own_keys = own
-        # the paper's followers do not take the class's own keys: they run from the config
-        # without them, and the class's condition puts them back
-        cfg = copy.deepcopy(cfg)
-        for key in own_keys:
-            cfg["follower"].pop(key, None)
-        table[name] = own_overrides
+    cfg, table = condition_table(cfg, base, file)
     conditions = tuple(table) if conditions is None else tuple(conditions)
     unknown = [c for c in conditions if c not in table]
     if unknown or "HC" not in conditions:
@@ -280,7 +297,9 @@ def write_table(path: Path, rows: Sequence[Mapping[str, Any]]) -> Path:
     return path
 
 
-def plot_fig5(result: ExperimentResult, path: str | os.PathLike[str]) -> Path:
+def plot_fig5(
+    result: ExperimentResult, path: str | os.PathLike[str], who: str = "simulated participants"
+) -> Path:
     """Box plots of each metric in % of HC by condition (fig. 5): median, quartiles, '+' outliers."""
     import matplotlib
 
@@ -297,7 +316,7 @@ def plot_fig5(result: ExperimentResult, path: str | os.PathLike[str]) -> Path:
         ax.set_title(label, fontsize=9)
         ax.set_ylabel("% of HC")
     n = len({r["participant"] for r in result.percent})
-    fig.suptitle(f"simulated participants (n = {n}): metrics in % of their HC run", fontsize=10)
+    fig.suptitle(f"{who} (n = {n}): metrics in % of their HC run", fontsize=10)
     fig.tight_layout()
     path = Path(path)
     try:
@@ -306,3 +325,64 @@ def plot_fig5(result: ExperimentResult, path: str | os.PathLike[str]) -> Path:
     finally:
         plt.close(fig)
     return path
+
+
+def sessions_experiment(
+    folder: str | os.PathLike[str], out: str | os.PathLike[str] | None = None
+) -> ExperimentResult:
+    """Fig. 5 from recorded sessions: every participant's trial blocks under ``folder``.
+
+    ``folder`` holds one folder per participant as ``pinfollow study`` writes it
+    (``ID/session.json``, ``ID/<condition>/metrics.json``). Each finished trial block is a
+    row, as a simulated participant's run is in :func:`run_experiment`, and the same code
+    makes the percentages of HC, the tables and the box plots.
+
+    Raises:
+        PinfollowError: No session under ``folder``, a participant without an HC block, an
+            unreadable session.json or metrics.json.
+    """
+    import json
+
+    start = time.perf_counter()
+    root = Path(folder)
+    sessions = sorted(root.glob("*/session.json"))
+    if not sessions:
+        raise PinfollowError(
+            f"--from {root}: no session found (expected {root}/<ID>/session.json, as "
+            "pinfollow study --out writes it)"
+        )
+    rows = []
+    for path in sessions:
+        try:
+            record = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise PinfollowError(f"{path}: unreadable ({exc})") from None
+        who = str(record.get("participant") or path.parent.name)
+        done = [
+            b for b in record.get("blocks", [])
+            if b.get("kind") == "trial" and b.get("status") == "done"
+        ]  # fmt: skip
+        if not any(b.get("condition") == "HC" for b in done):
+            raise PinfollowError(
+                f"{path}: participant {who} has no finished HC block, the reference of fig. 5's "
+                "percentages (finish the session with pinfollow study --resume, or move the "
+                "folder out of --from)"
+            )
+        for b in done:
+            metrics_file = path.parent / b["folder"] / "metrics.json"
+            try:
+                metrics = json.loads(metrics_file.read_text())
+            except (OSError, ValueError) as exc:
+                raise PinfollowError(f"{metrics_file}: unreadable ({exc})") from None
+            rows.append({"condition": b["condition"], "participant": who, **_metrics_of(metrics)})
+    order = [c for c in CONDITIONS if any(r["condition"] == c for r in rows)]
+    order += [c for c in dict.fromkeys(r["condition"] for r in rows) if c not in order]
+    rows.sort(key=lambda r: order.index(r["condition"]))
+    res = ExperimentResult(rows=rows, percent=percent_of_hc(rows))
+    res.seconds = time.perf_counter() - start
+    if out is not None:
+        out = Path(out)
+        write_table(out / "metrics.csv", rows)
+        write_table(out / "percent_of_hc.csv", res.percent)
+        plot_fig5(res, out / "fig5.png", who="participants")
+    return res

@@ -13,7 +13,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     exp = sub.add_parser(
         "experiment", help="the paper's protocol (fig. 5): conditions x simulated participants"
     )
-    exp.add_argument("config", help="YAML config with leader.type: simulated-human")
+    exp.add_argument(
+        "config", nargs="?", help="YAML config with leader.type: simulated-human (not with --from)"
+    )
+    exp.add_argument(
+        "--from",
+        dest="sessions",
+        metavar="DIR",
+        help="analyse the recorded sessions under DIR (pinfollow study --out DIR) instead",
+    )
     exp.add_argument("--participants", type=int, default=10, help="participants (default 10)")
     exp.add_argument("--seed", type=int, default=0, help="seed of the participants (default 0)")
     add_overrides(exp)
@@ -27,8 +35,23 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def cmd_experiment(args: argparse.Namespace) -> int:
     """``pinfollow experiment``: fig. 5 → metrics.csv, percent_of_hc.csv, fig5.png."""
-    from ..batch.experiment import FIG5_METRICS, run_experiment
+    from ..batch.experiment import FIG5_METRICS, run_experiment, sessions_experiment
+    from ..errors import ConfigError
 
+    if (args.config is None) == (args.sessions is None):
+        raise ConfigError(
+            "pinfollow experiment takes a CONFIG (simulated participants) or --from DIR "
+            "(recorded sessions), not both"
+            if args.config
+            else "pinfollow experiment needs a CONFIG, or --from DIR of recorded sessions"
+        )
+    if args.sessions is not None:
+        res = sessions_experiment(args.sessions, args.out)
+        who = sorted({r["participant"] for r in res.rows})
+        print(f"{len(res.rows)} blocks of {len(who)} participant(s) under {args.sessions}")
+        _print_medians(res, FIG5_METRICS)
+        print(f"wrote {args.out}/metrics.csv, percent_of_hc.csv, fig5.png")
+        return 0
     jobs_of(args)
     res = run_experiment(
         args.config,
@@ -45,11 +68,15 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         f"{len(res.rows)} runs ({len(res.participants)} participants, seed {args.seed}) "
         f"in {res.seconds:.1f} s {where(args)}"
     )
-    print("median % of HC:")
-    med = res.median_percent()
-    names = {m: m.replace("mean_abs_", "") for m in FIG5_METRICS}
-    print("  " + "condition".ljust(10) + "".join(n.rjust(16) for n in names.values()))
-    for cond, vals in med.items():
-        print("  " + cond.ljust(10) + "".join(f"{vals[m]:16.1f}" for m in FIG5_METRICS))
+    _print_medians(res, FIG5_METRICS)
     print(f"wrote {args.out}/metrics.csv, percent_of_hc.csv, fig5.png")
     return 0
+
+
+def _print_medians(res, metrics) -> None:  # noqa: ANN001
+    print("median % of HC:")
+    med = res.median_percent()
+    names = {m: m.replace("mean_abs_", "") for m in metrics}
+    print("  " + "condition".ljust(10) + "".join(n.rjust(16) for n in names.values()))
+    for cond, vals in med.items():
+        print("  " + cond.ljust(10) + "".join(f"{vals[m]:16.1f}" for m in metrics))

@@ -84,16 +84,9 @@ def condition_configs(
     """
     from ..config import apply_overrides
     from ..errors import suggest
-    from ..batch.experiment import CONDITIONS, own_condition
+    from ..batch.experiment import condition_table
 
-    table: dict[str, dict[str, Any]] = {c: dict(o) for c, o in CONDITIONS.items()}
-    base = copy.deepcopy(dict(cfg))
-    own = own_condition(base, base_dir, file)
-    if own is not None:
-        name, overrides, own_keys = own
-        for key in own_keys:
-            base["follower"].pop(key, None)
-        table[name] = overrides
+    base, table = condition_table(cfg, base_dir, file)
     chosen = list(table) if names is None else list(names)
     for c in chosen:
         if c not in table:
