@@ -27,6 +27,7 @@ import numpy as np
 
 from ..errors import PinfollowError
 from . import protocol as p
+from .lsl_local import ensure_relay, lsl_library
 from .transport import Incoming
 
 MEASUREMENT_TYPE = "pinfollow.measurement"
@@ -35,36 +36,28 @@ COMMAND_TYPE = "pinfollow.command"
 HEAD = 4
 #: Buffer of an inlet [s of samples at the nominal rate; 100 samples for irregular streams].
 INLET_BUFFER_S = 1
-#: liblsl's settings when the user gives none (``LSLAPICFG``): streams are discovered on
-#: this machine only (as serve's UDP end binds 127.0.0.1 unless told otherwise), and only
-#: fatal errors are logged. A lab streaming between machines gives its own file.
-LSL_CONFIG = "[log]\nlevel = -3\n[multicast]\nResolveScope = machine\nListenAddress = 127.0.0.1\n"
-_configured = False
 #: How often serve looks for new measurement streams [s].
 DISCOVER_EVERY = 0.1
 
 
 def load_pylsl(what: str = "--transport lsl") -> Any:
-    """Import pylsl with liblsl configured (:data:`LSL_CONFIG`), or say how to install it.
+    """pylsl with pinfollow's liblsl settings, or say how to install it.
 
     Every LSL user of the package (the bridge, the live marker source of
-    :mod:`pinfollow.mocap.live`) imports it here, so liblsl is configured once, before
-    its first stream.
+    :mod:`pinfollow.mocap.live`, the study) imports it here, so liblsl is configured once,
+    before its first stream, and this process's discovery relay runs: the streams are
+    found on this machine only, by every resolver there, LabRecorder's with liblsl's
+    default settings included (:mod:`pinfollow.bridge.lsl_local`).
 
     Args:
         what: What needs it, for the message (``--transport lsl``).
     """
     try:
-        import pylsl
-    except (ImportError, RuntimeError, OSError) as exc:
-        raise PinfollowError(
-            f"{what} needs pylsl ({exc}); install it with: pip install 'pinfollow[lsl]'"
-        ) from None
-    global _configured
-    if not _configured and "LSLAPICFG" not in os.environ:
-        pylsl.util.set_config_content(LSL_CONFIG)
-    _configured = True
-    return pylsl
+        lsl = lsl_library()
+    except PinfollowError as exc:
+        raise PinfollowError(f"{what}: {exc}") from None
+    ensure_relay()
+    return lsl
 
 
 def _describe(info: Any, fields: dict[str, Any], labels: list[tuple[str, str]]) -> None:

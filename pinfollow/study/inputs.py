@@ -166,7 +166,7 @@ class LslJointAngles(PersonInput):
     def __init__(
         self, model: pin.Model, q0: np.ndarray, stream_name: str | None = None, timeout: float = 5.0
     ):
-        from .lsl_local import lsl_library
+        from ..bridge.lsl_local import lsl_library
 
         lsl = lsl_library()
         infos = lsl.resolve_streams(wait_time=min(timeout, 2.0)) if stream_name is None else (

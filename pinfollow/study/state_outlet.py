@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from .lsl_local import ensure_relay, lsl_library
+from ..bridge.lsl_local import ensure_relay, lsl_library
 
 STATE_TYPE = "pinfollow.state"
 #: Codes of the ``phase`` channel.

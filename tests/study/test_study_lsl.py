@@ -21,7 +21,7 @@ pytest.importorskip("pylsl")
 
 from study_helpers import wait_for  # noqa: E402
 
-from pinfollow.study.lsl_local import MULTICAST_PORT  # noqa: E402
+from pinfollow.bridge.lsl_local import MULTICAST_PORT  # noqa: E402
 
 OUTLET = textwrap.dedent(
     """
