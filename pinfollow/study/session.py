@@ -40,7 +40,7 @@ from .order import ConditionOrder, condition_order
 from .protocol import VALIDATION_TARGETS, Block, alternation, build_all, condition_configs, plan_blocks
 
 #: A participant ID names a folder: these characters only.
-ID_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+ID_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 #: The files of a block's run folder.
 BLOCK_FILES = ("trajectory.csv", "metrics.json", "config.yaml", "input.csv", "markers.c3d")
 #: Seconds the fit may take before the validation block goes on without it [s].
@@ -54,7 +54,7 @@ def check_participant(participant: str) -> str:
     Raises:
         ConfigError: Empty, too long, or with characters a folder name must not have.
     """
-    if not ID_PATTERN.match(participant or "") or participant in (".", ".."):
+    if not ID_PATTERN.fullmatch(participant or "") or participant in (".", ".."):
         bad = sorted({c for c in participant if not (c.isalnum() or c in "_.-")})
         shown = f" (it contains {' '.join(repr(c) for c in bad)})" if bad else ""
         raise ConfigError(
