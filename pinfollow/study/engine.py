@@ -404,6 +404,7 @@ class Loop:
         last_person: np.ndarray | None = None
         last_count = 0
         first_count: int | None = None
+        page_was = self.page_connected()
         mode = "block"
         held_since = 0.0
         k = 0
@@ -441,6 +442,12 @@ class Loop:
                 out.late += late
                 out.rate.tick(now)
                 actions = self.operator.take()
+                connected = self.page_connected()
+                if connected != page_was:
+                    what = "participant's page connected" if connected else "participant's page closed"
+                    out.events.append({"t": k * dt, "event": what})
+                    self.note(what)
+                    page_was = connected
                 if "abort" in actions:
                     out.status = "aborted"
                     out.events.append({"t": k * dt, "event": "aborted by the operator"})
@@ -552,7 +559,7 @@ class Loop:
                 self.shown = (chain, hand)
                 self.last_q = q
                 self._publish("block", {
-                    "t_cmd": time.time(), "chain": chain, "hand": hand,
+                    "t_cmd": time.time(), "t": float(t_k), "chain": chain, "hand": hand,
                     "target": self.view.target(x_d, rows, q),
                 })  # fmt: skip
                 if self.push_lsl is not None:

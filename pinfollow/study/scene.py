@@ -67,16 +67,21 @@ class ChainView:
         return out
 
     def scene(self, q0: np.ndarray, targets: np.ndarray, task_axes: np.ndarray) -> dict[str, Any]:
-        """The page's scene: dims, the view's bounds (the chain's reach and every target)."""
+        """The page's scene: dims and the view's bounds.
+
+        The view holds the chain's base, the chain at ``q0`` and every target, with a
+        margin of a quarter of the chain's length around them (the person's reach in front
+        of the body, not the whole circle the chain could sweep).
+        """
         chain, _ = self.points(q0)
         pts = np.asarray(chain)
         reach = float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
-        base = pts[0]
-        lo, hi = base - reach, base + reach
+        shown = [pts]
         for x_d in targets:
-            t = np.asarray(self.target(x_d, task_axes, q0), dtype=float)
-            lo, hi = np.minimum(lo, t), np.maximum(hi, t)
-        lo, hi = lo - VIEW_MARGIN, hi + VIEW_MARGIN
+            shown.append(np.asarray([self.target(x_d, task_axes, q0)], dtype=float))
+        every = np.vstack(shown)
+        margin = 0.25 * reach + VIEW_MARGIN
+        lo, hi = every.min(axis=0) - margin, every.max(axis=0) + margin
         return {
             "dims": self.dims,
             "axes": ["xyz"[a] for a in self.axes],
