@@ -41,7 +41,7 @@ DISCOVER_EVERY = 0.1
 
 
 def load_pylsl(what: str = "--transport lsl") -> Any:
-    """pylsl with pinfollow's liblsl settings, or say how to install it.
+    """Pylsl with pinfollow's liblsl settings, or say how to install it.
 
     Every LSL user of the package (the bridge, the live marker source of
     :mod:`pinfollow.mocap.live`, the study) imports it here, so liblsl is configured once,

@@ -36,22 +36,48 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         ),
     )
     p.add_argument("config", help="YAML config (the experiment's: leader, follower, targets)")
-    p.add_argument("--participant", required=True, metavar="ID", help="participant ID (names DIR/ID)")
+    p.add_argument(
+        "--participant", required=True, metavar="ID", help="participant ID (names DIR/ID)"
+    )
     p.add_argument(
         "--input",
         default="sim",
         metavar="sim|lsl|FILE",
-        help="sim: the config's simulated participant (a dry run); lsl: joint angles from an "
-        "LSL stream labelled q.<joint>; FILE: a recorded CSV of t, q.<joint> replayed in "
-        "real time (default sim)",
+        help="sim: the config's simulated participant (a dry run); lsl: markers from an LSL "
+        "stream of type Mocap through the config's marker set and the marker IK, or joint "
+        "angles from an LSL stream labelled q.<joint>; FILE: a recorded marker file (.c3d, "
+        ".xdf, .csv of NAME.x...) or a CSV of t, q.<joint>, replayed in real time (default sim)",
     )
-    p.add_argument("--lsl-input", metavar="NAME", help="--input lsl: the stream's name (default: the first found)")
     p.add_argument(
-        "--conditions", metavar="LIST", help="comma-separated conditions (default: HC,FE,SS,PC,PC-S,PC-N)"
+        "--lsl-input",
+        metavar="NAME",
+        help="--input lsl: the stream's name (default: the first found)",
     )
-    p.add_argument("--order", choices=("latin", "fixed"), default="latin", help="condition order (default latin)")
-    p.add_argument("--training", type=_seconds, default=30.0, metavar="S", help="training per condition (default 30 s)")
-    p.add_argument("--rest", type=_seconds, default=30.0, metavar="S", help="rest between blocks (default 30 s)")
+    p.add_argument(
+        "--conditions",
+        metavar="LIST",
+        help="comma-separated conditions (default: HC,FE,SS,PC,PC-S,PC-N)",
+    )
+    p.add_argument(
+        "--order",
+        choices=("latin", "fixed"),
+        default="latin",
+        help="condition order (default latin)",
+    )
+    p.add_argument(
+        "--training",
+        type=_seconds,
+        default=30.0,
+        metavar="S",
+        help="training per condition (default 30 s)",
+    )
+    p.add_argument(
+        "--rest",
+        type=_seconds,
+        default=30.0,
+        metavar="S",
+        help="rest between blocks (default 30 s)",
+    )
     p.add_argument(
         "--display",
         default=f"127.0.0.1:{DEFAULT_PORT}",
@@ -59,9 +85,16 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help=f"where the pages are served (default 127.0.0.1:{DEFAULT_PORT}; port 0: a free one)",
     )
     p.add_argument("--open", action="store_true", help="open both pages in a web browser")
-    p.add_argument("--lsl-name", default="pinfollow", metavar="NAME", help="LSL outlet NAME-state (default pinfollow)")
+    p.add_argument(
+        "--lsl-name",
+        default="pinfollow",
+        metavar="NAME",
+        help="LSL outlet NAME-state (default pinfollow)",
+    )
     p.add_argument("--no-lsl", action="store_true", help="no LSL outlet")
-    p.add_argument("--resume", action="store_true", help="continue DIR/ID at its first unfinished block")
+    p.add_argument(
+        "--resume", action="store_true", help="continue DIR/ID at its first unfinished block"
+    )
     p.add_argument("--out", default="study", metavar="DIR", help="output folder (default study)")
     p.add_argument(
         "--unattended",
@@ -97,27 +130,27 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def make_input(spec: str, config: str, overrides: dict, stream: str | None) -> object:
-    """The input ``--input`` names.
+    """The input ``--input`` names (sim, lsl, or a recorded file).
 
     Raises:
-        PinfollowError: An unreadable file, no such stream.
+        PinfollowError: An unreadable file, no such stream, markers without a marker set.
     """
-    from ..study.inputs import LslJointAngles, ReplayedJointAngles, SimulatedPerson
+    from ..study.inputs import SimulatedPerson
+    from ..study.markers import file_input, lsl_input
 
     if spec == "sim":
         return SimulatedPerson()
     from ..config import load_config
 
     scenario = load_config(config, overrides)
-    model, q0 = scenario.robot.model, scenario.q0
     if spec == "lsl":
-        return LslJointAngles(model, q0, stream)
+        return lsl_input(scenario, stream)
     path = Path(spec)
     if not path.is_file():
         raise PinfollowError(
             f"--input {spec!r}: expected sim, lsl or a recorded file (no such file)"
         )
-    return ReplayedJointAngles(path, model, q0)
+    return file_input(scenario, path)
 
 
 def cmd_study(args: argparse.Namespace) -> int:
@@ -130,7 +163,9 @@ def cmd_study(args: argparse.Namespace) -> int:
     if args.conditions:
         conditions = [c.strip() for c in args.conditions.split(",") if c.strip()]
         if not conditions:
-            raise ConfigError(f"--conditions expects a comma-separated list, got {args.conditions!r}")
+            raise ConfigError(
+                f"--conditions expects a comma-separated list, got {args.conditions!r}"
+            )
     overrides = parse_pairs(args.overrides, "--set")
     options = StudyOptions(
         participant=args.participant,

@@ -55,6 +55,8 @@ class MarkerSample:
         flags: What happened (:class:`~pinfollow.mocap.ik.IKFlag`).
         errors: Each marker's error (M,) [m], NaN when not seen.
         held: The tangent coordinates the seen markers did not determine (nv,).
+        positions: The sample's marker positions in the lab frame (M × 3) [m], in the
+            set's order, NaN when not seen (what a recorder keeps).
     """
 
     t: float
@@ -63,6 +65,7 @@ class MarkerSample:
     flags: IKFlag
     errors: np.ndarray
     held: np.ndarray
+    positions: np.ndarray | None = None
 
     @property
     def rms(self) -> float:
@@ -167,10 +170,12 @@ class LslMarkerSource:
         if sample is None:
             return None
         values = np.asarray(sample, dtype=float)
-        frame = self.ik.solve(values[self._channels] * self._scale)
+        positions = values[self._channels] * self._scale
+        frame = self.ik.solve(positions)
         latency = self._lsl.local_clock() - stamp
         return MarkerSample(
-            float(stamp), frame.q, float(latency), frame.flags, frame.errors, frame.held
+            float(stamp), frame.q, float(latency), frame.flags, frame.errors, frame.held,
+            positions,
         )
 
     def __iter__(self) -> Iterator[MarkerSample]:

@@ -136,7 +136,9 @@ class Display:
                     f"program); choose another port, or port 0 for a free one"
                 ) from None
             raise PinfollowError(f"--display {host}:{port}: cannot listen there ({exc})") from None
-        self.host, self.port = self.server.server_address[:2]
+        address = self.server.server_address
+        self.host: str = str(address[0])
+        self.port: int = int(address[1])
         self._thread = threading.Thread(
             target=self.server.serve_forever, kwargs={"poll_interval": 0.1},
             name="study-display", daemon=True,

@@ -33,9 +33,10 @@ import numpy as np
 import pinocchio as pin
 
 from ..bridge.timing import LatencyHistogram, RateMeter, Ticker
+from ..errors import MeasurementError
 from ..sim.scenario import Scenario
 from ..sim.trajectory import Trajectory, coordinate_names
-from .inputs import PersonInput, Reading
+from .inputs import PersonInput
 from .protocol import Block
 from .scene import ChainView
 
@@ -65,7 +66,9 @@ class BlockOutcome:
         late: Ticks that started late.
         held_ticks: Ticks held because the input had stopped.
         paused_ticks: Ticks paused by the operator.
-        occluded_rows: Rows whose input had occluded markers (held at the last pose).
+        occluded_rows: Rows whose input had markers not seen (flagged).
+        held_rows: Rows whose seen markers did not determine the joints (held at the last pose).
+        guard_stops: Ticks the follower's safety stage stopped it (held, then restarted).
         samples_received: Input samples received during the block.
         samples_used: Input samples a tick used.
         stale_rows: Rows that reused the sample of the row before (no new sample in time).
@@ -85,6 +88,8 @@ class BlockOutcome:
     held_ticks: int = 0
     paused_ticks: int = 0
     occluded_rows: int = 0
+    held_rows: int = 0
+    guard_stops: int = 0
     samples_received: int = 0
     samples_used: int = 0
     stale_rows: int = 0
@@ -111,6 +116,8 @@ class BlockOutcome:
             "held_ticks": self.held_ticks,
             "paused_ticks": self.paused_ticks,
             "occluded_rows": self.occluded_rows,
+            "pose_held_rows": self.held_rows,
+            "guard_stops": self.guard_stops,
             "input_samples": {
                 "received": self.samples_received,
                 "used": self.samples_used,
@@ -320,7 +327,9 @@ class Loop:
                 self._restart_clock()
                 return
 
-    def rest(self, seconds: float, note: str, ready: Callable[[], bool] | None = None, **status: Any) -> None:
+    def rest(
+        self, seconds: float, note: str, ready: Callable[[], bool] | None = None, **status: Any
+    ) -> None:
         """A rest of ``seconds`` with a countdown (longer while ``ready()`` is false).
 
         Raises:
@@ -370,7 +379,9 @@ class Loop:
         n = int(round(len(targets) * hold / dt))
         n_rows = n + 1
         live_hc = (not self.person.simulated) and block.condition == "HC"
-        person_v = np.concatenate([part.leader_idx, part.follower_idx]) if live_hc else part.leader_idx
+        person_v = (
+            np.concatenate([part.leader_idx, part.follower_idx]) if live_hc else part.leader_idx
+        )
         foll_q = _q_indices(model, part.follower_names)
         lead, foll = part.leader_idx, part.follower_idx
         m = sc.task.dim
@@ -384,6 +395,7 @@ class Loop:
         vel_rec = np.empty((n_rows, 3))
         vF_rec = np.empty((n_rows, m))
         occl_rec = np.zeros(n_rows)
+        held_rec = np.zeros(n_rows)
         stale_rec = np.zeros(n_rows)
         ctrl0 = sc.controller
         diag_names = ctrl0.diagnostic_names
@@ -405,6 +417,10 @@ class Loop:
         last_count = 0
         first_count: int | None = None
         page_was = self.page_connected()
+        occluded: tuple[str, ...] = ()
+        occluded_was: tuple[str, ...] = ()
+        ended_told = False
+        reset_next = False
         mode = "block"
         held_since = 0.0
         k = 0
@@ -420,6 +436,7 @@ class Loop:
         def trajectory(k_done: int) -> Trajectory:
             extra = {name: diag_rec[:k_done, i] for i, name in enumerate(diag_names)}
             extra["input.occluded"] = occl_rec[:k_done]
+            extra["input.held"] = held_rec[:k_done]
             extra["input.stale"] = stale_rec[:k_done]
             if block.kind == "validation":
                 extra["validation.personal"] = np.array(
@@ -444,7 +461,9 @@ class Loop:
                 actions = self.operator.take()
                 connected = self.page_connected()
                 if connected != page_was:
-                    what = "participant's page connected" if connected else "participant's page closed"
+                    what = (
+                        "participant's page connected" if connected else "participant's page closed"
+                    )
                     out.events.append({"t": k * dt, "event": what})
                     self.note(what)
                     page_was = connected
@@ -471,11 +490,22 @@ class Loop:
                     mode, held_since = "held", now
                     out.events.append({"t": k * dt, "event": "input stopped: follower held"})
                     self.note(f"input stopped at t = {k * dt:.2f} s: the follower is held")
+                if mode == "held" and self.person.ended and not ended_told:
+                    ended_told = True
+                    what = "the recorded input ended before the block did"
+                    out.events.append({"t": k * dt, "event": what})
+                    self.note(what + ("" if self.unattended else ": repeat or abort"))
+                    if self.unattended:
+                        out.status = "aborted"
+                        out.trajectory = trajectory(k) if k >= 2 else None
+                        return out
                 if mode == "held" and not silent and (self.unattended or "resume" in actions):
                     mode = "block"
                     q_prev = None  # the follower starts again from rest
                     ctrl.reset()
-                    out.events.append({"t": k * dt, "event": f"input back after {now - held_since:.2f} s"})
+                    out.events.append(
+                        {"t": k * dt, "event": f"input back after {now - held_since:.2f} s"}
+                    )
                     self.note("input back: resumed")
                 if mode == "paused" and ("resume" in actions or "start" in actions):
                     mode = "block"
@@ -518,10 +548,24 @@ class Loop:
                     ctrl.reset()
                     q_prev = None
                 q = np.array(reading.q, dtype=float)
-                if reading.occluded and not np.all(np.isfinite(q)):
+                occluded = reading.occluded
+                if reading.occluded:
                     occl_rec[k] = 1.0
                     out.occluded_rows += 1
-                    q = last_person.copy() if last_person is not None else q_start.copy()
+                if reading.held or not np.all(np.isfinite(q)):
+                    held_rec[k] = 1.0  # the IK held its last pose (q); a pose not finite: ours
+                    out.held_rows += 1
+                    if not np.all(np.isfinite(q)):
+                        q = last_person.copy() if last_person is not None else q_start.copy()
+                if occluded != occluded_was:
+                    what = (
+                        f"markers not seen: {', '.join(occluded)}"
+                        + (" (pose held)" if reading.held else "")
+                        if occluded else "every marker seen again"
+                    )  # fmt: skip
+                    out.events.append({"t": k * dt, "event": what})
+                    self.note(what)
+                    occluded_was = occluded
                 last_person = q.copy()
                 if not live_hc:
                     q[foll_q] = q_follow
@@ -540,13 +584,27 @@ class Loop:
                 if u is not None:
                     qdot[lead] = u
                 elif qdot_prev is not None:
-                    qdot[person_v] = qdot_prev[person_v]  # the person's last velocity, until the next sample
+                    qdot[person_v] = qdot_prev[
+                        person_v
+                    ]  # the person's last velocity, until the next sample
                 if live_hc:
                     pass  # the person moves the follower's joints too
                 else:
                     if ctrl.knows_target:
                         ctrl.set_target(x_d)
-                    qdot[foll] = ctrl.step(q, observed, dt, qdot)
+                    try:
+                        qdot[foll] = ctrl.step(q, observed, dt, qdot)
+                    except MeasurementError as exc:
+                        # the safety stage stopped the follower (a glitch of the input): it
+                        # is held this tick and starts again from rest; the operator is told
+                        qdot[foll] = 0.0
+                        ctrl.reset()
+                        reset_next = True
+                        out.guard_stops += 1
+                        out.events.append(
+                            {"t": k * dt, "event": f"follower stopped by its guard: {exc}"}
+                        )
+                        self.note("follower stopped by its guard (held, restarted)")
                 vF_rec[k] = ctrl.v_F
                 if diag_names:
                     diag_rec[k] = ctrl.last_record
@@ -563,13 +621,24 @@ class Loop:
                     "target": self.view.target(x_d, rows, q),
                 })  # fmt: skip
                 if self.push_lsl is not None:
-                    self.push_lsl(x_d, pos_rec[k, rows], q, condition_code, block.index, phase, target_i + 1)
-                self._send_status(now, mode="block", note="", **status, target_index=target_i + 1, elapsed=float(t_k))
+                    self.push_lsl(
+                        x_d, pos_rec[k, rows], q, condition_code, block.index, phase, target_i + 1
+                    )
+                self._send_status(
+                    now,
+                    mode="block",
+                    note="",
+                    **status,
+                    target_index=target_i + 1,
+                    elapsed=float(t_k),
+                )
                 if k < n:
                     self.person.advance(q, qdot, dt)
                     q_next = pin.integrate(model, q, qdot * dt)
                     q_follow = q_next[foll_q].copy()
                 q_prev, J_prev, qdot_prev = q, J6.copy(), qdot.copy()
+                if reset_next:
+                    q_prev, reset_next = None, False
                 k += 1
         except BaseException as exc:
             # what was recorded leaves with the exception (Ctrl-C, a fault): kept by the session

@@ -5,7 +5,11 @@
   and what the tests use. Its velocities are integrated exactly as :func:`pinfollow.simulate`
   integrates them, so a block run with it records what ``pinfollow experiment`` computes.
 * :class:`LslJointAngles` (``--input lsl``, a stream whose channel labels are ``q.<joint>``:
-  an IMU suit, an exoskeleton's encoders): the newest sample of the stream.
+  an IMU suit, an exoskeleton's encoders): the newest sample of the stream;
+* :class:`ReplayedJointAngles` (``--input FILE.csv`` of ``t, q.<joint>``): a recorded
+  joint-angle file in real time;
+* markers (a live ``Mocap`` stream, a recorded C3D/XDF/CSV trial) through the marker IK:
+  :mod:`pinfollow.study.markers`.
 
 Every input gives, at each tick, its newest :class:`Reading` (``None`` before the first)
 and keeps what it received for the session's raw record.
@@ -28,6 +32,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import PinfollowError
+from ..mocap.trial import MarkerTrial
 from ..sim.loop import leader_command
 from ..sim.scenario import Scenario
 
@@ -47,6 +52,7 @@ class Reading:
         count: How many samples the input has received so far.
         occluded: Names of markers missing in it.
         residual: The marker IK's RMS residual [m] (NaN without markers).
+        held: The seen markers did not determine the joints: ``q`` is the last pose held.
     """
 
     q: np.ndarray
@@ -55,6 +61,7 @@ class Reading:
     count: int
     occluded: tuple[str, ...] = ()
     residual: float = math.nan
+    held: bool = False
 
 
 class PersonInput(ABC):
@@ -87,6 +94,15 @@ class PersonInput(ABC):
     def raw(self) -> tuple[list[str], np.ndarray, np.ndarray]:
         """What it received since the block began: column names, times [s] and values."""
         return [], np.zeros(0), np.zeros((0, 0))
+
+    def raw_markers(self) -> MarkerTrial | None:
+        """The markers received since the block began (a marker input), else ``None``."""
+        return None
+
+    @property
+    def ended(self) -> bool:
+        """A recorded input replayed past its last sample (no sample will come)."""
+        return False
 
     def close(self) -> None:  # noqa: B027
         """Release the input's resources."""
@@ -311,7 +327,9 @@ class ReplayedJointAngles(PersonInput):
         header = rows[0]
         labels = [h for h in header if h.startswith("q.")]
         if not labels:
-            raise PinfollowError(f"--input {path}: no q.<joint> column (header: {', '.join(header)})")
+            raise PinfollowError(
+                f"--input {path}: no q.<joint> column (header: {', '.join(header)})"
+            )
         cols = [header.index("t")] + [header.index(h) for h in labels]
         try:
             data = np.array([[float(r[c]) for c in cols] for r in rows[1:] if r], dtype=float)
@@ -346,6 +364,10 @@ class ReplayedJointAngles(PersonInput):
         q = self._q0.copy()
         q[self._columns] = self._values[i]
         return Reading(q, self._start + float(self._t[i]), float(self._t[i]), i + 1)
+
+    @property
+    def ended(self) -> bool:  # noqa: D102
+        return self._start is not None and time.perf_counter() - self._start > self._t[-1]
 
     def raw(self) -> tuple[list[str], np.ndarray, np.ndarray]:  # noqa: D102
         n = self._used

@@ -113,6 +113,4 @@ def condition_order(conditions: Sequence[str], participant: str, method: str) ->
         return ConditionOrder(names, "fixed")
     square = williams_square(len(names))
     row, how = row_of_participant(participant, len(square))
-    return ConditionOrder(
-        tuple(names[i] for i in square[row]), "latin", row, len(square), how
-    )
+    return ConditionOrder(tuple(names[i] for i in square[row]), "latin", row, len(square), how)

@@ -82,9 +82,9 @@ def condition_configs(
     Raises:
         ConfigError: An unknown condition name.
     """
+    from ..batch.experiment import condition_table
     from ..config import apply_overrides
     from ..errors import suggest
-    from ..batch.experiment import condition_table
 
     base, table = condition_table(cfg, base_dir, file)
     chosen = list(table) if names is None else list(names)
@@ -118,7 +118,8 @@ def build_all(
     if failed:
         raise ConfigError(
             f"{len(failed)} of the {len(configs)} conditions cannot be built, so the session "
-            "does not start (nothing was recorded): " + "; ".join(failed)
+            "does not start (nothing was recorded): "
+            + "; ".join(failed)
             + ". Fix the config, or leave those conditions out with --conditions"
         )
     return built

@@ -47,9 +47,7 @@ class ChainView:
         pin.forwardKinematics(self.model, self.data, q)
         pin.updateFramePlacement(self.model, self.data, self.frame_id)
         ax = self.axes
-        chain = [
-            [float(self.data.oMi[j].translation[a]) for a in ax] for j in self.joints
-        ]
+        chain = [[float(self.data.oMi[j].translation[a]) for a in ax] for j in self.joints]
         hand = [float(self.data.oMf[self.frame_id].translation[a]) for a in ax]
         chain.append(hand)
         return chain, hand

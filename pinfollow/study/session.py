@@ -9,7 +9,9 @@ Outputs under ``DIR/ID/``:
 * one run folder per trial, ``DIR/ID/<condition>/`` (``trajectory.csv``,
   ``metrics.json``, ``config.yaml``: what ``view``, ``fit`` and ``experiment --from``
   read), the training blocks under ``DIR/ID/training/<condition>/``, the validation
-  block under ``DIR/ID/validation/``, and each block's raw input beside its trajectory.
+  block under ``DIR/ID/validation/``, and each block's raw input beside its trajectory:
+  ``input.csv`` (joint angles as received), or the markers as ``markers.c3d`` and
+  ``markers.csv`` (:mod:`pinfollow.study.markers`).
 
 session.json is rewritten (whole) after every block, so a session stopped by Ctrl-C, a
 crash or the operator keeps every finished block; ``--resume`` reads it and starts at the
@@ -37,12 +39,26 @@ from ..errors import ConfigError, PinfollowError
 from .engine import BlockOutcome, Loop, Operator, SessionAborted
 from .inputs import DEFAULT_INPUT_TIMEOUT, PersonInput
 from .order import ConditionOrder, condition_order
-from .protocol import VALIDATION_TARGETS, Block, alternation, build_all, condition_configs, plan_blocks
+from .protocol import (
+    VALIDATION_TARGETS,
+    Block,
+    alternation,
+    build_all,
+    condition_configs,
+    plan_blocks,
+)
 
 #: A participant ID names a folder: these characters only.
 ID_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 #: The files of a block's run folder.
-BLOCK_FILES = ("trajectory.csv", "metrics.json", "config.yaml", "input.csv", "markers.c3d")
+BLOCK_FILES = (
+    "trajectory.csv",
+    "metrics.json",
+    "config.yaml",
+    "input.csv",
+    "markers.csv",
+    "markers.c3d",
+)
 #: Seconds the fit may take before the validation block goes on without it [s].
 FIT_TIMEOUT = 600.0
 LOCK_NAME = ".study.lock"
@@ -149,8 +165,8 @@ class Study:
         options: StudyOptions,
         overrides: Mapping[str, Any] | None = None,
     ):
-        from ..models.bundled import resolve_config
         from ..config import apply_overrides, read_yaml
+        from ..models.bundled import resolve_config
 
         self.options = options
         self.participant = check_participant(options.participant)
@@ -177,9 +193,7 @@ class Study:
                 f"--speed {options.speed:g}: only a simulated participant (--input sim) runs "
                 "faster than real time"
             )
-        self.personalise = (
-            options.personalise and "HC" in self.configs and "PC" in self.configs
-        )
+        self.personalise = options.personalise and "HC" in self.configs and "PC" in self.configs
 
     # -- session.json ---------------------------------------------------------------------
 
@@ -265,13 +279,13 @@ class Study:
                 )  # fmt: skip
                 push = outlet.push
             loop = Loop(
-                view, self.options.speed / self.dt, self.person, display.publish_state, display.publish_status,
-                push, operator, self.participant, self.options.input_timeout,
+                view, self.options.speed / self.dt, self.person, display.publish_state,
+                display.publish_status, push, operator, self.participant, self.options.input_timeout,
                 self.options.unattended,
             )  # fmt: skip
             display.on_report = loop.on_report
             warm_up(self.scenarios.values())
-            loop.page_connected = lambda: display.pages_connected > 0  # type: ignore[union-attr]
+            loop.page_connected = lambda: display.pages_connected > 0
             self.record.update(
                 participant=self.participant, config=str(self.config_path.resolve()),
                 input=self.person.name, rate_hz=1.0 / self.dt, order=self.order.to_json(),
@@ -388,13 +402,14 @@ class Study:
             self._write_record("running")
             return
         traj = outcome.trajectory
+        raw_markers: dict[str, Any] | None = None
         folder = RunFolder(self.folder / block.folder_name, key="--out", replaces=BLOCK_FILES)
         try:
             with folder:
                 sc = scenarios["default"]
                 write_text(folder.file("config.yaml"), dump_config(sc.config))
                 traj.write_csv(folder.file("trajectory.csv"))
-                metrics = traj.metrics() if len(traj) >= 2 else {}
+                metrics: dict[str, Any] = traj.metrics() if len(traj) >= 2 else {}
                 if outcome.status != "done":
                     metrics["status"] = "failed"
                     metrics["error"] = failed or outcome.status
@@ -402,6 +417,13 @@ class Study:
                 names, times, values = self.person.raw()
                 if names:
                     _write_raw(folder.file("input.csv"), names, times, values)
+                markers = self.person.raw_markers()
+                if markers is not None:
+                    from .markers import write_markers
+
+                    write_markers(folder.file("markers.csv"), folder.file("markers.c3d"), markers)
+                    raw_markers = {"frames": len(markers), "rate_hz": markers.rate,
+                                   "markers": list(markers.labels)}  # fmt: skip
                 if outcome.status != "done":
                     raise _Incomplete(outcome.status)
         except _Incomplete:
@@ -413,6 +435,8 @@ class Study:
             metrics={k: v for k, v in (traj.metrics() if len(traj) >= 2 else {}).items()},
             **outcome.timing(),
         )  # fmt: skip
+        if raw_markers is not None:
+            entry["raw_markers"] = raw_markers
         if block.kind == "validation":
             entry["segments"] = [
                 {"first_row": a, "last_row": b, "follower": who} for a, b, who in outcome.segments
@@ -426,7 +450,11 @@ class Study:
     def _validation_due(self) -> bool:
         if not self.personalise:
             return False
-        done = {b["condition"] for b in self.record["blocks"] if b["kind"] == "trial" and b["status"] == "done"}
+        done = {
+            b["condition"]
+            for b in self.record["blocks"]
+            if b["kind"] == "trial" and b["status"] == "done"
+        }
         finished = self.record.get("personalisation", {}).get("validation") is not None
         return {"HC", "PC"} <= done and not finished
 
@@ -444,15 +472,25 @@ class Study:
         started = time.time()
         self._say(f"fit: {' '.join(cmd[3:])} (log {log})")
         with open(log, "wb") as fh:
-            proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+            proc = subprocess.Popen(
+                cmd, stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL
+            )
         try:
-            loop.rest(self.options.rest, "the next block starts soon", ready=lambda: proc.poll() is not None)
+            loop.rest(
+                self.options.rest,
+                "the next block starts soon",
+                ready=lambda: proc.poll() is not None,
+            )
         except BaseException:
             proc.terminate()
             proc.wait(timeout=10)
             raise
         seconds = time.time() - started
-        entry: dict[str, Any] = {"fit_seconds": round(seconds, 3), "fit_folder": "fit", "fit_exit": proc.returncode}
+        entry: dict[str, Any] = {
+            "fit_seconds": round(seconds, 3),
+            "fit_folder": "fit",
+            "fit_exit": proc.returncode,
+        }
         self.record["personalisation"] = entry
         if proc.returncode != 0:
             tail = log.read_text(errors="replace").strip().splitlines()[-3:]
@@ -467,14 +505,18 @@ class Study:
             keys = [f"mean_abs_q.{next(iter(self.scenarios.values())).partition.leader_names[0]}"]
         pc = self.configs["PC"]
         personal_conf = apply_overrides(copy.deepcopy(pc), tuned)
-        recorded = np.vstack([np.asarray(self.configs[c]["task"]["targets"], dtype=float) for c in ("HC", "PC")])
+        recorded = np.vstack(
+            [np.asarray(self.configs[c]["task"]["targets"], dtype=float) for c in ("HC", "PC")]
+        )
         from ..fit.tune import held_out_targets
 
         seed = int.from_bytes(self.participant.encode()[:4].ljust(4, b"\0"), "big")
         targets = held_out_targets(recorded, VALIDATION_TARGETS, seed)
         followers = alternation(self.participant, len(targets))
         hold = float(pc["task"]["target_duration"])
-        block = Block(len(self.blocks) + 1, "validation", "validation", pc, targets, hold, followers)
+        block = Block(
+            len(self.blocks) + 1, "validation", "validation", pc, targets, hold, followers
+        )
         scenarios = {
             "default": self._block_scenario(pc, block),
             "personal": self._block_scenario(personal_conf, block),
@@ -528,7 +570,9 @@ def _write_raw(path: Path, names: Sequence[str], times: np.ndarray, values: np.n
             fh.write(",".join([repr(float(t)), *(repr(float(v)) for v in row)]) + "\n")
 
 
-def compare_followers(outcome: BlockOutcome, objective: Sequence[str], hold: float) -> dict[str, Any]:
+def compare_followers(
+    outcome: BlockOutcome, objective: Sequence[str], hold: float
+) -> dict[str, Any]:
     """The validation block's verdict: the paper's metrics of each follower on its targets.
 
     Each target's reach is one segment; its metrics are the paper's (time to reach per
@@ -554,7 +598,12 @@ def compare_followers(outcome: BlockOutcome, objective: Sequence[str], hold: flo
     }
     d, p = means["default"], means["personal"]
     if not d or not p:
-        return {"helped": None, "reason": "a follower reached no target", "default": d, "personal": p}
+        return {
+            "helped": None,
+            "reason": "a follower reached no target",
+            "default": d,
+            "personal": p,
+        }
     over = violations(p, d, DEFAULT_MARGIN)
     h0, h = objective_value(d, objective), objective_value(p, objective)
     helped = bool(h < h0 and not any(v > 0 for v in over.values()))
@@ -579,4 +628,3 @@ def _cut(traj: Any, a: int, b: int) -> Any:
         qdot_names=traj.qdot_names, axes=traj.axes,
         extra={k: v[a:b] for k, v in traj.extra.items()}, info={"n_targets": 1},
     )  # fmt: skip
-

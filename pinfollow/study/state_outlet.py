@@ -132,7 +132,7 @@ class StateOutlet:
 
     def close(self) -> None:
         """Drop the outlet."""
-        self._outlet = None  # type: ignore[assignment]
+        self._outlet = None
 
     @property
     def outlet(self) -> Any:

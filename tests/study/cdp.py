@@ -69,7 +69,9 @@ class Browser:
         want = self._id
 
         async def exchange() -> dict:
-            await self.ws.write_message(json.dumps({"id": want, "method": method, "params": params}))
+            await self.ws.write_message(
+                json.dumps({"id": want, "method": method, "params": params})
+            )
             while True:
                 msg = await self.ws.read_message()
                 if msg is None:

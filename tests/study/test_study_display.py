@@ -110,7 +110,9 @@ def test_a_port_in_use_is_a_clear_error():
         s.bind(("127.0.0.1", 0))
         s.listen()
         port = s.getsockname()[1]
-        with pytest.raises(PinfollowError, match=rf"--display 127.0.0.1:{port}: the port is in use"):
+        with pytest.raises(
+            PinfollowError, match=rf"--display 127.0.0.1:{port}: the port is in use"
+        ):
             Display("127.0.0.1", port)
 
 

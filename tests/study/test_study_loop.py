@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from study_helpers import short_config
 
 import pinfollow as pf
 from pinfollow.config import read_yaml
@@ -11,8 +12,6 @@ from pinfollow.study.engine import Loop, Operator
 from pinfollow.study.inputs import SimulatedPerson
 from pinfollow.study.protocol import Block, build_all, condition_configs
 from pinfollow.study.scene import ChainView
-
-from study_helpers import short_config
 
 SPEED = 25.0  # ticks this many times faster than real time (the block's dt is unchanged)
 
@@ -53,7 +52,7 @@ def test_a_simulated_block_is_the_simulation(conditions, condition):
     drawn = [s for s in states if s["mode"] == "block"]
     assert len(drawn) == len(traj)
     np.testing.assert_allclose([s["hand"] for s in drawn], traj.x, atol=1e-12)
-    assert [s["target"] for s in drawn[:: 50]] == [list(t) for t in traj.x_d[:: 50]]
+    assert [s["target"] for s in drawn[::50]] == [list(t) for t in traj.x_d[::50]]
 
 
 def test_the_target_changes_on_schedule(conditions):

@@ -48,7 +48,7 @@ OUTLET = textwrap.dedent(
     while time.time() - t0 < float(sys.argv[3]):
         out.push([0.4, 0.6], [0.3, 0.5], [0.0, -2.7, 0.5], "PC", 2, "trial", 1)
         time.sleep(0.02)
-    """
+    """  # noqa: UP031 (the script holds braces of its own)
     % MULTICAST_PORT
 )
 
@@ -160,4 +160,3 @@ def test_a_default_settings_resolver_reads_the_state_stream(two_outlets, tmp_pat
             "condition", "block", "phase", "target_index",
         ]  # fmt: skip
         assert got["sample"] == [0.4, 0.6, 0.3, 0.5, 0.0, -2.7, 0.5, 1.0, 2.0, 2.0, 1.0]
-

@@ -108,7 +108,9 @@ def test_the_page_shows_the_chain_and_the_target_on_schedule(tmp_path):
     block = read_session(out, "P01")["blocks"][0]
     assert block["status"] == "done" and block["rows"] == 301
     events = [e["event"] for e in block["events"]]
-    assert "participant's page closed" in events and events.count("participant's page connected") >= 1
+    assert (
+        "participant's page closed" in events and events.count("participant's page connected") >= 1
+    )
     # what the page measured, as it reported it
     assert block["page_fps"]["reports"] >= 3 and block["page_fps"]["median"] > 0
     lat = block["latency_ms"]["command_to_frame"]

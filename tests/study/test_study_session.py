@@ -47,7 +47,11 @@ def test_a_session_writes_its_blocks_as_run_folders(config, tmp_path):
         assert b["input_samples"]["dropped"] == 0 and b["held_ticks"] == 0
     for c in ("HC", "PC", "FE"):
         folder = out / "P02" / c
-        assert sorted(p.name for p in folder.iterdir()) == ["config.yaml", "metrics.json", "trajectory.csv"]
+        assert sorted(p.name for p in folder.iterdir()) == [
+            "config.yaml",
+            "metrics.json",
+            "trajectory.csv",
+        ]
         # the block is the simulation of its own config.yaml, as `pinfollow run` would run it
         ref = pf.simulate(pf.load_config(folder / "config.yaml"))
         traj = Trajectory.read_csv(folder / "trajectory.csv")
@@ -89,6 +93,7 @@ def test_ctrl_c_keeps_what_is_done_and_resume_runs_the_rest(config, tmp_path):
     proc = subprocess.Popen(study_command(config, out, "P01", *args), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)  # fmt: skip
     try:
+
         def first_done():
             try:
                 rec = read_session(out, "P01")
@@ -130,7 +135,9 @@ def test_the_command_refuses_such_an_id_before_writing_anything(config, tmp_path
 
 
 def test_a_condition_that_cannot_be_built_stops_before_anything_is_recorded(config, tmp_path):
-    run = run_study(config, tmp_path / "study", "P01", "--set", "follower.weights={elbow: -1}", *FAST)
+    run = run_study(
+        config, tmp_path / "study", "P01", "--set", "follower.weights={elbow: -1}", *FAST
+    )
     assert run.returncode == 2, run.stderr
     assert "conditions cannot be built, so the session does not start" in run.stderr
     assert "PC:" in run.stderr and "Traceback" not in run.stderr
@@ -161,7 +168,9 @@ def test_two_studies_at_once(config, tmp_path):
         wait_for(lambda: (out / "P01" / "session.json").exists(), 30, "the first study")
         # the same participant: refused by its folder's lock
         same = run_study(config, out, "P01", "--resume", *long[:-2], "--display", "127.0.0.1:0")
-        assert same.returncode == 2 and "another study of this participant is running" in same.stderr
+        assert (
+            same.returncode == 2 and "another study of this participant is running" in same.stderr
+        )
         # another participant on the same page's port: refused, with what to do
         other = run_study(config, out, "P02", *long)
         assert other.returncode == 2 and "the port is in use" in other.stderr
@@ -174,7 +183,9 @@ def test_two_studies_at_once(config, tmp_path):
 @pytest.mark.slow
 def test_a_second_session_of_the_same_participant_needs_resume(config, tmp_path):
     out = tmp_path / "study"
-    ok = run_study(config, out, "P01", "--conditions", "HC", "--training", "0", "--no-personalise", *FAST)
+    ok = run_study(
+        config, out, "P01", "--conditions", "HC", "--training", "0", "--no-personalise", *FAST
+    )
     assert ok.returncode == 0, ok.stderr
     again = run_study(config, out, "P01", "--conditions", "HC", *FAST)
     assert again.returncode == 2 and "already has a session there; --resume" in again.stderr
