@@ -200,6 +200,8 @@ def cmd_study(args: argparse.Namespace) -> int:
             f"input->command p99 {_fmt(ic.get('p99'))}  command->frame p99 {_fmt(cf.get('p99'))}"
         )
     pers = record.get("personalisation")
+    if pers and not pers.get("validation") and pers.get("reason"):
+        print(f"personalisation: {pers['reason']}")
     if pers and pers.get("validation"):
         v = pers["validation"]
         key = "+".join(v["objective"])

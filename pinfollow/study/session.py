@@ -193,6 +193,8 @@ class Study:
                 f"--speed {options.speed:g}: only a simulated participant (--input sim) runs "
                 "faster than real time"
             )
+        #: Times the operator had each block (by index) started again.
+        self.repeats: dict[int, int] = {}
         self.personalise = options.personalise and "HC" in self.configs and "PC" in self.configs
 
     # -- session.json ---------------------------------------------------------------------
@@ -339,6 +341,7 @@ class Study:
                 outcome = self._run_one(loop, block)
                 if outcome.status != "repeat":
                     break
+                self.repeats[block.index] = self.repeats.get(block.index, 0) + 1
                 loop.rest(min(self.options.rest, 10.0), "the block starts again")
             if outcome.status == "aborted":
                 raise SessionAborted("aborted by the operator")
@@ -362,7 +365,8 @@ class Study:
         if scenarios is None:
             scenarios = {"default": self._block_scenario(block.config, block)}
         code = block.condition
-        self._say(f"block {block.index} of {len(self.blocks)}: {block.kind} {block.condition}")
+        of = f" of {len(self.blocks)}" if block.index <= len(self.blocks) else " (after the plan)"
+        self._say(f"block {block.index}{of}: {block.kind} {block.condition}")
         try:
             outcome = loop.run_block(block, scenarios, len(self.blocks), code)
         except BaseException as exc:
@@ -392,6 +396,7 @@ class Study:
             "index": block.index, "kind": block.kind, "condition": block.condition,
             "folder": block.folder_name, "targets": len(block.targets),
             "target_duration_s": block.target_duration,
+            "repeats": self.repeats.get(block.index, 0),
         }  # fmt: skip
         self.record["blocks"] = [b for b in self.record["blocks"] if b["index"] != block.index]
         if outcome is None or outcome.trajectory is None:
@@ -521,8 +526,18 @@ class Study:
             "default": self._block_scenario(pc, block),
             "personal": self._block_scenario(personal_conf, block),
         }
-        entry.update(tuned=tuned, accepted_by_fit=bool(objective.get("accepted", True)), order=followers,
-                     objective=keys)  # fmt: skip
+        accepted = bool(objective.get("accepted", True))
+        entry.update(tuned=tuned, accepted_by_fit=accepted, order=followers, objective=keys)
+        if not accepted:
+            # the personal follower would be the default one: nothing for the person to compare
+            entry.update(
+                validation=None, helped=False, order=[],
+                reason="the fit kept the default follower: "
+                + str(objective.get("reason") or "no candidate beat it on held-out targets"),
+                fit_objective={k: objective.get(k) for k in ("metric", "default", "personal")},
+            )  # fmt: skip
+            self._write_record("running")
+            return
         self._write_record("running")
         loop.rest(0.0, "")
         outcome = self._run_one(loop, block, scenarios)
@@ -578,8 +593,9 @@ def compare_followers(
     Each target's reach is one segment; its metrics are the paper's (time to reach per
     target, the others per second); each follower's value is the mean over its segments.
     The personal follower *helped* when its objective (default: hip utilisation) is lower
-    and its distance error and time to reach exceed the default's by at most the fit's
-    margin (10 %).
+    than the default's by more than twice the difference's standard error over the
+    targets (the two followers reach different targets; Welch's), and its distance error
+    and time to reach exceed the default's by at most the fit's margin (10 %).
     """
     from ..fit.objective import DEFAULT_MARGIN, objective_value, violations
     from ..sim.metrics import compute_metrics
@@ -606,9 +622,16 @@ def compare_followers(
         }
     over = violations(p, d, DEFAULT_MARGIN)
     h0, h = objective_value(d, objective), objective_value(p, objective)
-    helped = bool(h < h0 and not any(v > 0 for v in over.values()))
+    # the two followers reach different targets: a change counts when it exceeds twice
+    # its standard error over the targets (Welch's, per follower's segments)
+    per = {who: [objective_value(m, objective) for m in ms] for who, ms in by.items()}
+    se = math.sqrt(sum(float(np.var(v, ddof=1)) / len(v) if len(v) > 1 else math.inf
+                       for v in per.values()))  # fmt: skip
+    helped = bool(h < h0 - 2.0 * se and not any(v > 0 for v in over.values()))
     return {
         "helped": helped,
+        "standard_error": se,
+        "objective_per_target": per,
         "objective": list(objective),
         "default": d,
         "personal": p,
