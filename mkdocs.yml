@@ -19,6 +19,7 @@ nav:
   - Agents (followers, leaders): agents.md
   - Device bridge: bridge.md
   - Motion capture: mocap.md
+  - The study with a person: study.md
   - Personalisation: personalisation.md
   - Clusters: cluster.md
   - Outputs: outputs.md

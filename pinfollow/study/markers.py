@@ -58,7 +58,7 @@ def marker_ik(scenario: Scenario, what: str) -> MarkerIK:
     if not scenario.config.get("markers"):
         raise ConfigError(
             f"{what}: markers need the config's marker set (a section markers: with set: "
-            "NAME: {frame, at} per marker; docs/mocap.md)",
+            "NAME: {frame, at} per marker; see pinfollow.mocap.markerset)",
             key="markers",
         )
     markers = MarkerSet.from_config(scenario.config)

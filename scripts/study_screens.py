@@ -1,0 +1,91 @@
+"""The screens of docs/study.md: the participant's page in a block and at rest, the operator's.
+
+    python scripts/study_screens.py            # writes docs/study_participant.png,
+                                               # docs/study_rest.png, docs/study_operator.png
+
+A real session of configs/experiment_3link.yaml (two targets of 3 s, condition PC, the
+simulated participant in real time) with its pages in headless Chromium, driven over the
+DevTools protocol (tests/study/cdp.py; needs the extra ``viz`` for tornado).
+"""
+
+from __future__ import annotations
+
+import argparse
+import http.client
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO / "tests" / "study"))
+
+from cdp import Browser  # noqa: E402
+from study_helpers import free_port, short_config, study_command, wait_for  # noqa: E402
+
+
+def post(port: int, action: str) -> None:
+    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=5)
+    conn.request(
+        "POST", "/command", json.dumps({"action": action}), {"Content-Type": "application/json"}
+    )
+    conn.getresponse().read()
+
+
+def up(port: int) -> bool:
+    try:
+        conn = http.client.HTTPConnection("127.0.0.1", port, timeout=2)
+        conn.request("GET", "/")
+        return conn.getresponse().status == 200
+    except OSError:
+        return False
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", default=str(REPO / "docs"), help="folder of the PNGs (default docs/)")
+    args = p.parse_args()
+    out = Path(args.out)
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        config = short_config(folder, targets=2, hold=3.0)
+        port = free_port()
+        cmd = study_command(config, folder / "study", "P07", "--conditions", "PC,HC", "--order", "fixed",
+                            "--training", "0", "--no-personalise", "--no-lsl", "--rest", "8",
+                            "--display", f"127.0.0.1:{port}")  # fmt: skip
+        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL)
+        page = operator = None
+        try:
+            wait_for(lambda: up(port), 60, "the session's pages")
+            page = Browser(f"http://127.0.0.1:{port}/", size=(960, 600))
+            operator = Browser(f"http://127.0.0.1:{port}/operator", size=(760, 620))
+            wait_for(lambda: page.evaluate("scene !== null"), 30, "the scene")
+            post(port, "start")
+            wait_for(lambda: page.evaluate("latest && latest.mode === 'block' && latest.t >= 4.0"),
+                     30, "the second target")  # fmt: skip
+            page.screenshot(out / "study_participant.png")
+            time.sleep(0.3)
+            operator.screenshot(out / "study_operator.png")
+            wait_for(
+                lambda: page.evaluate("latest.mode === 'rest' && latest.rest_left < 6.5"),
+                30,
+                "the rest",
+            )
+            page.screenshot(out / "study_rest.png")
+            post(port, "abort")
+            proc.wait(timeout=60)
+        finally:
+            for b in (page, operator):
+                if b is not None:
+                    b.close()
+            if proc.poll() is None:
+                proc.kill()
+    for name in ("study_participant.png", "study_rest.png", "study_operator.png"):
+        print(out / name)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
