@@ -220,3 +220,49 @@ def test_no_stream_names_the_streams_seen(config, tmp_path):
                     f"nothing-{os.getpid()}", *LIVE, timeout=60)  # fmt: skip
     assert run.returncode != 0
     assert "--input lsl: no LSL stream named" in run.stderr and "Traceback" not in run.stderr
+
+
+@pytest.mark.slow
+def test_a_session_on_joint_angles_over_lsl(config, tmp_path):
+    """An IMU suit's stream: channel labels q.<joint>, the newest sample each tick."""
+    import threading
+    import time
+
+    from pinfollow.bridge.lsl import load_pylsl
+
+    lsl = load_pylsl("the test")
+    name = f"study-imu-{os.getpid()}"
+    info = lsl.StreamInfo(name, "MoCap-angles", 3, 100.0, lsl.cf_double64, name)
+    chans = info.desc().append_child("channels")
+    for joint in ("hip", "shoulder", "elbow"):
+        chans.append_child("channel").append_child_value("label", f"q.{joint}")
+    outlet = lsl.StreamOutlet(info)
+    sc = pf.load_config(config)
+    stop = threading.Event()
+
+    def push():
+        start, k = time.perf_counter(), 0
+        while not stop.is_set():
+            time.sleep(max(0.0, start + k / 100.0 - time.perf_counter()))
+            outlet.push_sample(reaching(sc.robot.model, sc.q0, np.array([k / 100.0]))[0].tolist())
+            k += 1
+
+    thread = threading.Thread(target=push, daemon=True)
+    thread.start()
+    try:
+        out = tmp_path / "study"
+        run = run_study(config, out, "P07", "--input", "lsl", "--lsl-input", name,
+                        "--conditions", "HC", *LIVE)  # fmt: skip
+    finally:
+        stop.set()
+        thread.join()
+    assert run.returncode == 0, run.stderr
+    block = read_session(out, "P07")["blocks"][0]
+    assert block["status"] == "done" and block["rows"] == 101
+    assert 150 <= block["input_samples"]["received"] <= 260
+    traj = Trajectory.read_csv(out / "P07" / "HC" / "trajectory.csv")
+    raw = np.loadtxt(out / "P07" / "HC" / "input.csv", delimiter=",", skiprows=1)
+    # every row is one of the samples received, as sent (float64 on the wire)
+    for qk in traj.q[3::7]:
+        assert np.min(np.abs(raw[:, 1:] - qk).max(axis=1)) < 1e-12
+    assert _on_the_motion(config, raw[::20, 1:]) < 1e-6
