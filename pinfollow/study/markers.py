@@ -75,7 +75,14 @@ def check_c3d_writer(what: str) -> None:
 
 
 class MarkerInput(PersonInput):
-    """What the two marker inputs share: the IK's readings and the block's raw markers."""
+    """What the two marker inputs share: the IK's readings and the block's raw markers.
+
+    Attributes:
+        rate: The frame rate of the raw record's C3D file [Hz] (a stream's nominal rate),
+            or ``None``: the median rate of what was received.
+    """
+
+    rate: float | None = None
 
     def __init__(self, ik: MarkerIK):
         self.ik = ik
@@ -126,6 +133,8 @@ class LslMarkers(MarkerInput):
         ik: The config's marker IK (:func:`marker_ik`).
         stream_name: The stream's name (default: the only ``Mocap`` stream seen).
         timeout: How long to look for the stream [s].
+        rate: The stream's nominal rate [Hz] (the raw record's C3D rate); ``None`` or 0:
+            irregular.
 
     Raises:
         PinfollowError: No such stream, several and no name, a marker of the set the
@@ -134,8 +143,15 @@ class LslMarkers(MarkerInput):
 
     name = "lsl"
 
-    def __init__(self, ik: MarkerIK, stream_name: str | None = None, timeout: float = 5.0):
+    def __init__(
+        self,
+        ik: MarkerIK,
+        stream_name: str | None = None,
+        timeout: float = 5.0,
+        rate: float | None = None,
+    ):
         super().__init__(ik)
+        self.rate = rate if rate is not None and rate > 0 else None
         self._lsl = load_pylsl("--input lsl")
         self._source: LslMarkerSource | None = LslMarkerSource(
             ik, name=stream_name, timeout=timeout
@@ -250,8 +266,8 @@ class ReplayedMarkers(MarkerInput):
         return MarkerTrial(self._t[:n], self.names, self._positions_all[:n], source=self.name)
 
 
-def even_frames(trial: MarkerTrial) -> MarkerTrial:
-    """The trial on evenly spaced frames at its median rate (what a C3D file holds).
+def even_frames(trial: MarkerTrial, rate: float | None = None) -> MarkerTrial:
+    """The trial on evenly spaced frames at ``rate`` (default its median rate): a C3D file's.
 
     Frame ``j`` is at ``t₀ + j/rate``; it takes the sample nearest in time when one lies
     within half a period of it, and is not seen (NaN) otherwise (a sample the stream
@@ -259,7 +275,7 @@ def even_frames(trial: MarkerTrial) -> MarkerTrial:
     """
     if len(trial) < 2:
         return trial
-    rate = trial.rate
+    rate = trial.rate if rate is None else float(rate)
     period = 1.0 / rate
     t = np.asarray(trial.t)
     n = int(math.floor((t[-1] - t[0]) * rate + 0.5)) + 1
@@ -273,12 +289,14 @@ def even_frames(trial: MarkerTrial) -> MarkerTrial:
     return MarkerTrial(grid, trial.labels, positions, source=trial.source)
 
 
-def write_markers(csv_path: Path, c3d_path: Path, trial: MarkerTrial) -> None:
+def write_markers(
+    csv_path: Path, c3d_path: Path, trial: MarkerTrial, rate: float | None = None
+) -> None:
     """A block's raw markers: every sample as CSV, and as C3D on :func:`even_frames`."""
     from ..mocap.writers import write_c3d, write_csv
 
     write_csv(csv_path, trial)
-    write_c3d(c3d_path, even_frames(trial))
+    write_c3d(c3d_path, even_frames(trial, rate))
 
 
 def lsl_input(scenario: Scenario, stream_name: str | None, timeout: float = 5.0) -> PersonInput:
@@ -304,7 +322,8 @@ def lsl_input(scenario: Scenario, stream_name: str | None, timeout: float = 5.0)
     if mocap and (has_markers or stream_name is not None):
         ik = marker_ik(scenario, f"--input lsl (stream {mocap[0].name()!r} of type {MOCAP_TYPE})")
         check_c3d_writer("--input lsl with markers")
-        return LslMarkers(ik, stream_name=stream_name, timeout=timeout)
+        rate = float(mocap[0].nominal_srate())
+        return LslMarkers(ik, stream_name=stream_name, timeout=timeout, rate=rate)
     model, q0 = scenario.robot.model, np.asarray(scenario.q0, dtype=float)
     return LslJointAngles(model, q0, stream_name, timeout=timeout)
 

@@ -426,8 +426,14 @@ class Study:
                 if markers is not None:
                     from .markers import write_markers
 
-                    write_markers(folder.file("markers.csv"), folder.file("markers.c3d"), markers)
-                    raw_markers = {"frames": len(markers), "rate_hz": markers.rate,
+                    write_markers(
+                        folder.file("markers.csv"),
+                        folder.file("markers.c3d"),
+                        markers,
+                        getattr(self.person, "rate", None),
+                    )
+                    rate = getattr(self.person, "rate", None) or markers.rate
+                    raw_markers = {"frames": len(markers), "rate_hz": rate,
                                    "markers": list(markers.labels)}  # fmt: skip
                 if outcome.status != "done":
                     raise _Incomplete(outcome.status)

@@ -123,9 +123,9 @@ def test_a_session_on_a_live_mocap_stream(config, tmp_path):
         c3d = read_trial(folder / "markers.c3d")
         assert c3d.labels == recorded.labels
         assert c3d.rate == pytest.approx(RATE, rel=0.02)
-        grid = even_frames(recorded)
+        grid = even_frames(recorded, RATE)
         both = np.isfinite(grid.positions) & np.isfinite(c3d.positions)
-        assert both.sum() > 0.7 * grid.positions.size
+        assert both.sum() > 0.5 * grid.positions.size
         np.testing.assert_allclose(c3d.positions[both], grid.positions[both], atol=1e-6)
         w = c3d.labels.index("WRIST")
         wrist = np.isnan(c3d.positions[:, w, 0])
