@@ -16,8 +16,9 @@ warm-started from the one before):
   comes: the input stops, as a live one would.
 
 A frame with markers not seen is *flagged* (the names go to the operator's page and the
-row's ``input.occluded``); one whose seen markers do not determine the joints (the IK's
-rank test, or no marker at all) is *held* at the last pose (``input.held``).
+row's ``input.occluded``); one whose seen markers do not determine some joints (the IK's
+rank test, or no marker at all) is *held*: those joints keep their last values
+(``input.held``).
 
 What the input received in a block is kept as a :class:`~pinfollow.mocap.trial.MarkerTrial`
 (times from the block's start [s], positions in the lab frame [m]): the session writes it as
@@ -37,7 +38,7 @@ import numpy as np
 
 from ..bridge.lsl import load_pylsl
 from ..errors import ConfigError, PinfollowError
-from ..mocap.ik import HELD_FLAGS, IKFlag, MarkerIK, rms_of
+from ..mocap.ik import IKFlag, MarkerIK, rms_of
 from ..mocap.live import MOCAP_TYPE, LslMarkerSource
 from ..mocap.markerset import MarkerSet
 from ..mocap.readers import SUFFIXES, optional, read_trial
@@ -109,7 +110,7 @@ class MarkerInput(PersonInput):
         occluded = tuple(n for n, e in zip(self.names, errors, strict=True) if not math.isfinite(e))
         return Reading(
             np.array(q, dtype=float), received, stamp, count, occluded, rms_of(errors),
-            held=bool(flags & HELD_FLAGS),
+            held=bool(flags & (IKFlag.HELD | IKFlag.NO_MARKERS)),
         )  # fmt: skip
 
     def _keep(self, t: float, positions: np.ndarray) -> None:

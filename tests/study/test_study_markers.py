@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from study_helpers import read_session, run_study, short_config
 
 import pinfollow as pf
@@ -193,6 +194,9 @@ def test_a_recorded_c3d_replayed_in_real_time(config, tmp_path):
 
 def test_markers_without_a_marker_set_are_refused(tmp_path):
     plain = short_config(tmp_path, targets=2, hold=1.0)
+    cfg = yaml.safe_load(plain.read_text())
+    cfg.pop("markers", None)  # the bundled experiment has the paper's clusters: not here
+    plain.write_text(yaml.safe_dump(cfg, sort_keys=False))
     sc = pf.load_config(plain)
     t = np.arange(0.0, 1.0, 0.01)
     markers = MarkerSet.from_mapping(ARM_MARKERS)
