@@ -42,6 +42,6 @@ def test_the_documented_options_exist():
     study = parser._subparsers._group_actions[0].choices["study"]  # noqa: SLF001
     options = {o for a in study._actions for o in a.option_strings}  # noqa: SLF001
     for used in set(re.findall(r"(--[a-z][a-z-]+)", DOC.read_text())):
-        if used in ("--from", "--fit"):
-            continue  # experiment's option, the benchmark's
+        if used in ("--from", "--fit", "--static"):
+            continue  # experiment's, the benchmark's, pinfollow ik's
         assert used in options, used
