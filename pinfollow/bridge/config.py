@@ -3,17 +3,24 @@
 The device's rate replaces ``simulation.dt`` on both sides (``dt = 1/rate``), so the
 leader, the guard's nominal tick and the follower all run at the device's tick. Every
 access to the guarded follower goes through :func:`controller_of`.
+
+Serve reads its config and model once, at start (:func:`load_bridge_scenario`); a session
+at another rate gets its controller from that scenario (:func:`scenario_at_rate`): the same
+follower, limits and guard settings with the nominal tick of the new rate, and nothing is
+read from disk again.
 """
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from ..config import load_config
-from ..control.controller import Controller
+from ..control.guard import Guard
 from ..errors import ConfigError
 from ..sim.scenario import Scenario
 from .protocol import Layout
@@ -23,9 +30,19 @@ MIN_RATE_HZ = 1.0
 MAX_RATE_HZ = 10_000.0
 
 
-def controller_of(scenario: Scenario) -> Controller:
-    """The scenario's guarded follower (``scenario.controller``), the one object serve drives."""
-    return scenario.controller
+def controller_of(scenario: Scenario) -> Guard:
+    """The scenario's guarded follower (``scenario.controller``), the one object serve drives.
+
+    Raises:
+        ConfigError: The scenario's follower is not guarded (the bridge always guards it).
+    """
+    controller = scenario.controller
+    if not isinstance(controller, Guard):
+        raise ConfigError(
+            "the bridge always runs the follower behind the guard; remove guard.enabled: false",
+            key="guard.enabled",
+        )
+    return controller
 
 
 def check_rate(rate: float, what: str = "--rate") -> float:
@@ -70,6 +87,31 @@ def load_bridge_scenario(
             file=str(path),
         )
     return scenario
+
+
+def scenario_at_rate(start: Scenario, rate_hz: float) -> Scenario:
+    """The scenario serve runs a session at ``rate_hz`` with, from the one it loaded at start.
+
+    Its controller is a new :class:`~pinfollow.control.guard.Guard` of the start scenario's
+    follower, limits and settings with the nominal tick ``1/rate_hz`` [s] (the guard's
+    ``dt`` checks and its limit horizon follow the device's tick); its resolved config says
+    ``simulation.dt = 1/rate_hz``. The model, the follower and the task are the start
+    scenario's own objects: nothing is read from disk again, so an edited or removed config
+    or URDF cannot change what serve runs (the layout hash serve printed stays true).
+    The leader is the start scenario's too, at its own ``dt``: serve never drives it.
+
+    Raises:
+        ConfigError: The start scenario's controller is not a guard (the bridge always
+            runs one: :func:`load_bridge_scenario`).
+        PinfollowError: The rate makes invalid guard settings.
+    """
+    guard = controller_of(start)
+    dt = 1.0 / check_rate(rate_hz, "rate")
+    settings = dataclasses.replace(guard.settings, nominal_dt=dt)
+    controller = Guard(guard.follower, settings, guard.limits, guard.observed)
+    config = copy.deepcopy(start.config)
+    config["simulation"]["dt"] = dt
+    return dataclasses.replace(start, dt=dt, controller=controller, config=config)
 
 
 def layout_of(scenario: Scenario) -> Layout:

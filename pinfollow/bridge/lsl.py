@@ -138,6 +138,10 @@ class LslServe:
         self._next_discovery = 0.0
         self._queue: list[Incoming] = []
 
+    def prefer(self, peer: Any) -> None:
+        """Read ``peer``'s stream first (the live session's device)."""
+        self._current = peer
+
     def _discover(self) -> None:
         lsl = self._lsl
         for info in self._resolver.results():
@@ -221,7 +225,6 @@ class LslServe:
             header = _header(sample, stamp)
         except (ValueError, OverflowError):
             return p.PacketError("unknown_type", f"kind {sample[2]!r}"), uid
-        self._current = uid
         if header.type is p.MessageType.HELLO:
             return self.hello_of(uid, header), uid
         if header.type is p.MessageType.BYE:

@@ -12,11 +12,20 @@ optionally ``q̇``) serve
    (``integrate(q, q̇_F·dt)``) and ``v_F``, with ``seq`` and ``t`` echoed.
 
 Measurements that cannot be used are counted and answered with a HOLD (zero velocity,
-the last good positions) without reaching the follower: a NaN, a duplicate, one older
-than the last used, one of another session. Datagrams that are not messages are counted
-and dropped. When no measurement has come for ``watchdog`` seconds, serve records a
-link loss and resets the follower (its estimate ``v_F`` returns to zero, so no stale
-intent acts when the link returns); the session resumes with the next measurement.
+the last accepted positions) without reaching the follower: a NaN, a duplicate, one older
+than the last used, one absurdly far ahead (:data:`SEQ_WINDOW`), one of another session.
+A measurement the guard finds faulty is answered with a HOLD too, and is *rejected*: it
+never becomes the reference of the next velocity estimate, nor the positions a HOLD
+carries; after a guard stop the estimate restarts from the next accepted measurement.
+Datagrams that are not messages are counted and dropped. When no measurement has come
+for ``watchdog`` seconds, serve records a link loss and resets the follower (its estimate
+``v_F`` returns to zero, so no stale intent acts when the link returns); the session
+resumes with the next measurement, whatever its seq.
+
+Nothing a datagram holds ends serve: a HELLO serve cannot run is a REJECT and a counter,
+the controllers of the rates asked for are built from the scenario loaded at start and
+kept for at most :data:`MAX_RATES` rates, and an output that cannot be written (a full
+disk) stops the log, not the follower's service.
 """
 
 from __future__ import annotations
@@ -35,12 +44,19 @@ import numpy as np
 import pinocchio as pin
 
 from ..config import dump_config
+from ..control.guard import Guard
 from ..errors import MeasurementError, PinfollowError
 from ..sim import outputs
 from ..sim.scenario import Scenario
 from ..sim.trajectory import coordinate_names
 from . import protocol as p
-from .config import Controller, check_rate, controller_of, layout_of, load_bridge_scenario
+from .config import (
+    check_rate,
+    controller_of,
+    layout_of,
+    load_bridge_scenario,
+    scenario_at_rate,
+)
 from .defaults import DEFAULT_WATCHDOG
 from .log import TrajectoryLog, finish_session
 from .metrics import StreamMetrics
@@ -53,6 +69,12 @@ REJECT_INTERVAL = 0.05
 POLL = 0.02
 #: Events kept for timing.json (sessions, link losses, resumptions); later ones are counted only.
 MAX_EVENTS = 1000
+#: Rates whose controllers serve keeps (the least recently used beyond these is dropped).
+MAX_RATES = 8
+#: A measurement more than ``max(SEQ_WINDOW, 4·rate·watchdog)`` ahead of the last one
+#: used while the link is live is refused (``seq_jump``): no device skips that many ticks
+#: without its link counting as lost first.
+SEQ_WINDOW = 1000
 
 
 @dataclass
@@ -99,7 +121,7 @@ class Session:
     peer: Peer
     rate_hz: float
     scenario: Scenario
-    controller: Controller
+    controller: Guard
     time_offset: float = 0.0
     first_stamp: int | None = None
     last_seq: int = -1
@@ -152,6 +174,7 @@ class Server:
         self.overrides = list(overrides)
         self.out = outputs.check_out(out)
         self.scenario = load_bridge_scenario(config, overrides)
+        self._start = self.scenario  # what serve loaded: every rate's controller comes from it
         self._by_rate: dict[float, Scenario] = {1.0 / self.scenario.dt: self.scenario}
         self.layout = layout_of(self.scenario)
         self.watchdog = float(watchdog)
@@ -182,6 +205,7 @@ class Server:
             self.end.close()
             raise
         self._pending: np.ndarray | None = None  # the last row, waiting for the next q
+        self._log_error: OSError | None = None
         self._pending_meta: tuple[float, np.ndarray, bool] | None = None  # (t, q, gap_before)
         self._viewer: Any = None
         self._frames = 0
@@ -231,18 +255,27 @@ class Server:
         return TrajectoryLog(self._writer.file(outputs.TRAJECTORY), cols), metrics
 
     def scenario_at(self, rate_hz: float) -> Scenario:
-        """The config at ``rate_hz`` (built once per rate)."""
-        s = self._by_rate.get(rate_hz)
+        """The config at ``rate_hz``, from the scenario loaded at start (nothing read again).
+
+        At most :data:`MAX_RATES` rates are kept, the least recently used dropped first.
+
+        Raises:
+            PinfollowError: The rate cannot be run.
+        """
+        s = self._by_rate.pop(rate_hz, None)
         if s is None:
-            s = load_bridge_scenario(self.config_path, self.overrides, rate_hz)
+            s = scenario_at_rate(self._start, rate_hz)
             self._warm_up(s)
-            self._by_rate[rate_hz] = s
+        self._by_rate[rate_hz] = s  # the most recently used last
+        while len(self._by_rate) > MAX_RATES:
+            del self._by_rate[next(iter(self._by_rate))]
         return s
 
     def say(self, text: str) -> None:
-        """A progress line on stderr."""
+        """A progress line on stderr (a stderr that cannot be written does not stop serve)."""
         if not self.quiet:
-            print(f"serve: {text}", file=sys.stderr, flush=True)
+            with contextlib.suppress(OSError, ValueError):
+                print(f"serve: {text}", file=sys.stderr, flush=True)
 
     # -- the loop -----------------------------------------------------------------------
 
@@ -326,6 +359,7 @@ class Server:
                 self.counters.event(t_rx - self.started, s.id, "bye")
                 self._end_segment(s)
                 self.session = None
+                self.end.prefer(None)
             else:
                 self.counters.reject("foreign")
         else:  # a message only serve sends
@@ -368,9 +402,16 @@ class Server:
             self.counters.hellos_refused[kind] = self.counters.hellos_refused.get(kind, 0) + 1
             self._reject(peer, h.session, 0, h.stamp_ns, reason, problem)
             return
+        try:
+            scenario = self.scenario_at(rate)
+        except PinfollowError as exc:
+            self.counters.hellos_refused["rate"] = self.counters.hellos_refused.get("rate", 0) + 1
+            self._reject(peer, h.session, 0, h.stamp_ns, p.RejectReason.RATE, str(exc))
+            self.say(f"HELLO of session {h.session:08x} at {rate:g} Hz refused: {exc}")
+            return
         if s is not None:
             self._end_segment(s)
-        scenario = self.scenario_at(rate)
+        self.end.prefer(None)
         controller = controller_of(scenario)
         controller.reset()
         offset = self._log_time(t_rx)
@@ -380,6 +421,7 @@ class Server:
         self.scenario = scenario
         self.counters.sessions += 1
         self.counters.event(t_rx - self.started, h.session, f"session at {rate:g} Hz from {peer}")
+        self.end.prefer(peer)
         self.end.welcome(peer, h.session, h.stamp_ns, rate, self.watchdog)
         self.say(f"session {h.session:08x} from {peer} at {rate:g} Hz")
 
@@ -405,11 +447,17 @@ class Server:
             )
             return
         c.received += 1
-        if h.seq <= s.last_seq:
+        if s.idle or s.last_seq < 0:
+            pass  # the first of a session or after a link loss: any seq starts the count
+        elif h.seq <= s.last_seq:
             c.reject("duplicate" if h.seq == s.last_seq else "out_of_order")
             self._hold(s, h, p.HOLD | p.STALE, t_rx)
             return
-        if s.last_seq >= 0 and h.seq > s.last_seq + 1 and not s.idle:
+        elif h.seq - s.last_seq > max(SEQ_WINDOW, 4.0 * s.rate_hz * self.watchdog):
+            c.reject("seq_jump")  # no live device skips that many ticks: not its seq
+            self._hold(s, h, p.HOLD | p.STALE, t_rx)
+            return
+        else:
             c.dropped += h.seq - s.last_seq - 1
         s.last_seq = h.seq
         s.last_rx = t_rx
@@ -422,12 +470,6 @@ class Server:
             c.reject("nan")
             self._hold(s, h, p.HOLD | p.FAULT, t_rx)
             return
-        # relative one-way delay: clock offset removed by the least delay seen
-        delay = t_rx - h.stamp_ns * 1e-9
-        if delay < s.min_delay:
-            s.min_delay = delay
-        elif delay - s.min_delay > 1.0 / s.rate_hz:
-            c.late += 1
         self._follow(s, h, q, qdot, t_rx)
 
     def _hold(self, s: Session, h: p.Header, flags: int, t_rx: float) -> None:
@@ -460,19 +502,33 @@ class Server:
         c = s.controller
         try:
             u = c.step(q, xdot, dt, qdot)
-        except MeasurementError as exc:
+        except MeasurementError:
+            # a guard stop: the measurement is rejected, the follower reset, and the
+            # estimate restarts from the next accepted measurement (as after a link loss)
             self.counters.guard_stops += 1
-            self.say(f"session {s.id:08x} seq {h.seq}: {exc}")
-            self._reset(s)
-            u = np.zeros(lay.n_fv)
-            flags |= p.HOLD | p.FAULT
-            record = np.full(self._diag_n, np.nan)
-        else:
-            record = c.last_record
-            if self._fault_i >= 0 and record[self._fault_i] != 0:
-                flags |= p.FAULT
-            if any(record[i] > 0 for i in self._sat_i):
-                flags |= p.SATURATED
+            self.say(
+                f"session {s.id:08x} seq {h.seq}: measurement fault ({c.last_fault}); "
+                "answered HOLD, the follower's estimate is reset and starts again from the "
+                "next accepted measurement"
+            )
+            self._end_segment(s)
+            self._hold(s, h, flags | p.HOLD | p.FAULT, t_rx)
+            return
+        record = c.last_record
+        if self._fault_i >= 0 and record[self._fault_i] != 0:
+            # a fault the guard rode out (guard.max_consecutive_faults > 0): rejected all
+            # the same; the reference of the next estimate stays the last accepted one
+            self._hold(s, h, flags | p.HOLD | p.FAULT, t_rx)
+            return
+        if any(record[i] > 0 for i in self._sat_i):
+            flags |= p.SATURATED
+        # relative one-way delay of an accepted measurement: clock offset removed by the
+        # least delay seen
+        delay = t_rx - h.stamp_ns * 1e-9
+        if delay < s.min_delay:
+            s.min_delay = delay
+        elif delay - s.min_delay > dt0:
+            self.counters.late += 1
         v = self._v
         v[lay.follower_v] = u
         q_next = pin.integrate(model, q, v * dt0)
@@ -530,7 +586,15 @@ class Server:
                 row[i_qdot : i_qdot + nv] = pin.difference(self._model, q, q_next) / (t_next - t)
             if xdot is not None:
                 row[i_xdot : i_xdot + m] = xdot
-        self._log.append(row)
+        if self._log_error is None:
+            try:
+                self._log.append(row)
+            except OSError as exc:  # a full disk: the log stops, the follower's service goes on
+                self._log_error = exc
+                self.say(
+                    f"error: trajectory.csv cannot be written ({exc}); the follower keeps "
+                    f"serving, the log ends near row {self._log.rows}"
+                )
         s_i = i_xdot + 3 * m  # past xdot, vF and xd: the diagnostics
         sig = self._sig
         self._metrics.add(

@@ -30,6 +30,9 @@ class ServeEnd(Protocol):
     def receive(self, timeout: float) -> Incoming | None:
         """The next message, or ``None`` after ``timeout`` [s]."""
 
+    def prefer(self, peer: Peer | None) -> None:
+        """Read ``peer``'s messages first (the live session's device); ``None``: nobody's."""
+
     def welcome(
         self, peer: Peer, session: int, stamp_ns: int, rate_hz: float, watchdog_s: float
     ) -> None:

@@ -5,11 +5,22 @@ Both ends speak to the other through the same small interface as the LSL transpo
 sent a datagram; the device end sends to serve's address and reads its answers. Every
 received datagram is decoded and validated here; a datagram that is not a valid message
 comes back as a :class:`~pinfollow.bridge.protocol.PacketError`, never raised.
+
+Serve's end keeps the live session's device apart from everyone else (on Linux): a second
+socket on serve's port, ``connect()``-ed to the device, to which the kernel delivers the
+device's datagrams and nobody else's. :meth:`UdpServe.receive` reads that socket first,
+and the shared one at most :data:`SHARED_BUDGET` datagrams per :data:`BUDGET_WINDOW`
+while a session is live: a flood from another local process waits in (and overflows) the
+shared socket's bounded buffer, where the kernel drops it, instead of standing in the
+queue before the device's measurements.
 """
 
 from __future__ import annotations
 
+import select
 import socket
+import sys
+import time
 
 import numpy as np
 
@@ -19,6 +30,13 @@ from .transport import Incoming, Peer
 
 #: Receive buffer asked of the kernel [bytes]: a burst of datagrams waits there, bounded.
 RECV_BUFFER = 1 << 20
+#: Datagrams of the shared socket read per :data:`BUDGET_WINDOW` while a session is live.
+SHARED_BUDGET = 200
+#: [s]
+BUDGET_WINDOW = 0.01
+#: Whether the kernel gives a connected socket sharing a port (``SO_REUSEPORT``) the
+#: datagrams of its peer: Linux does; elsewhere the shared socket carries everything.
+SESSION_SOCKET = sys.platform.startswith("linux") and hasattr(socket, "SO_REUSEPORT")
 
 
 def parse_address(text: str, what: str, default_host: str = "127.0.0.1") -> tuple[str, int]:
@@ -74,23 +92,83 @@ class UdpServe:
         self.layout = layout
         self._sock = _socket(host)
         try:
+            if SESSION_SOCKET:
+                # the port must be free: a socket without SO_REUSEPORT binds it first, so
+                # that a second serve on this port is refused, never given a share of it
+                probe = _socket(host)
+                try:
+                    probe.bind((host, port))
+                    port = probe.getsockname()[1]
+                    self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
+                finally:
+                    probe.close()
             self._sock.bind((host, port))
         except OSError as exc:
             self._sock.close()
             raise PinfollowError(f"cannot bind UDP {host}:{port}: {exc.strerror or exc}") from None
         self.address = self._sock.getsockname()[:2]
+        self._host = host
+        self._session: socket.socket | None = None
+        self._peer: Peer | None = None
+        self._budget = SHARED_BUDGET
+        self._window_end = 0.0
 
     @property
     def where(self) -> str:
         """Where devices connect, as ``HOST:PORT``."""
         return f"{self.address[0]}:{self.address[1]}"
 
+    def prefer(self, peer: Peer | None) -> None:
+        """Give ``peer``'s datagrams a socket of their own (``None``: back to the shared one)."""
+        if peer == self._peer:
+            return
+        if self._session is not None:
+            self._session.close()
+            self._session = None
+        self._peer = peer
+        if peer is None or not SESSION_SOCKET:
+            return
+        sock = _socket(self._host)
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
+            sock.bind(self.address)
+            sock.connect(peer)
+        except OSError:  # the shared socket carries the session then
+            sock.close()
+            return
+        sock.setblocking(False)
+        self._session = sock
+
     def receive(self, timeout: float) -> Incoming | None:
-        """The next datagram, decoded (or its :class:`PacketError`), or ``None`` after ``timeout`` [s]."""
-        got = _receive(self._sock, timeout)
-        if got is None:
-            return None
-        data, peer = got
+        """The next datagram, decoded (or its :class:`PacketError`), or ``None`` after ``timeout`` [s].
+
+        The live session's socket first; the shared one within its budget (module docstring).
+        """
+        session = self._session
+        if session is None:
+            got = _receive(self._sock, timeout)
+            return None if got is None else self._decoded(*got)
+        until = time.perf_counter() + max(timeout, 0.0)
+        while True:
+            try:
+                return self._decoded(session.recv(p.MAX_PACKET + 1), self._peer)
+            except (BlockingIOError, ConnectionRefusedError):
+                pass
+            now = time.perf_counter()
+            if now >= self._window_end:
+                self._window_end, self._budget = now + BUDGET_WINDOW, SHARED_BUDGET
+            if self._budget > 0:
+                got = _receive(self._sock, 0.0)
+                if got is not None:
+                    self._budget -= 1
+                    return self._decoded(*got)
+            if now >= until:
+                return None
+            wait = min(until, self._window_end) - now
+            socks = [session, self._sock] if self._budget > 0 else [session]
+            select.select(socks, [], [], max(wait, 0.0))
+
+    def _decoded(self, data: bytes, peer: Peer) -> Incoming:
         try:
             return p.decode(data, self.layout), peer
         except p.PacketError as exc:
@@ -98,7 +176,10 @@ class UdpServe:
 
     def _send(self, data: bytes, peer: Peer) -> None:
         try:
-            self._sock.sendto(data, peer)
+            if self._session is not None and peer == self._peer:
+                self._session.send(data)
+            else:
+                self._sock.sendto(data, peer)
         except OSError:  # the device's port is gone or the buffer is full: it will time out
             pass
 
@@ -133,7 +214,8 @@ class UdpServe:
         self._send(p.encode_bye(session, seq, stamp_ns), peer)
 
     def close(self) -> None:
-        """Close the socket."""
+        """Close the sockets."""
+        self.prefer(None)
         self._sock.close()
 
 
