@@ -10,7 +10,10 @@ in-process and gets :func:`~pinfollow.simulate`'s trajectory bit for bit).
 :class:`Device` runs the plant in real time at ``rate`` (absolute deadlines, sleep then
 spin): it sends each tick's measurement, waits for the answer until ``timeout`` after
 the tick's start, and holds the follower joints (zero velocity) when none came in time.
-A real device replaces this process.
+Every command is checked before it moves anything (:meth:`Device.check_command`): the
+sizes of the layout, finite numbers, each velocity within the follower joint's limit; a
+command that fails is not applied (the follower held, ``invalid_commands`` counted). A
+real device replaces this process, and should check as much.
 """
 
 from __future__ import annotations
@@ -27,12 +30,13 @@ import pinocchio as pin
 
 from ..config import dump_config
 from ..errors import PinfollowError
+from ..law.limits import joint_limits
 from ..sim import outputs
 from ..sim.loop import leader_command
 from ..sim.scenario import Scenario
 from ..sim.trajectory import coordinate_names
 from . import protocol as p
-from .config import layout_of
+from .config import controller_of, layout_of
 from .log import TrajectoryLog, finish_session
 from .metrics import StreamMetrics
 from .timing import LatencyHistogram, RateMeter, Ticker, peak_rss_mb, real_time_process
@@ -42,6 +46,8 @@ from .transport import DeviceEnd
 HELLO_INTERVAL = 0.2
 #: Send times kept to match answers to measurements (older answers count as dropped).
 SEND_RING = 1 << 16
+#: Seconds between two progress lines on stderr.
+PROGRESS_EVERY = 5.0
 
 
 class Plant:
@@ -174,6 +180,12 @@ class Device:
         self.jitter = LatencyHistogram()
         self.rate = RateMeter()
         self.sent = self.received = self.late = self.held = self.hold_answers = 0
+        self.invalid_commands = 0
+        limits = controller_of(scenario).limits
+        if limits is None:  # limits.enabled: false: the model's own velocity limits
+            limits = joint_limits(scenario.robot.model, scenario.partition.follower_names)
+        #: The largest |q̇_F| a command may carry, per follower coordinate [rad/s or m/s].
+        self.max_speed = limits.velocity.copy()
         self.overruns = 0
         self.serve_byes = 0
         self.reconnects = 0
@@ -192,6 +204,44 @@ class Device:
     def stop(self, *_: object) -> None:
         """Stop at the next tick (a signal handler)."""
         self._stop = True
+
+    def check_command(self, cmd: p.Command) -> str | None:
+        """What is wrong with a command serve sent, or ``None`` when it may be applied.
+
+        A command is applied only with ``n_fv`` velocities, ``n_fq`` positions and ``m``
+        intent values, all finite, and every ``|q̇_F|`` within its joint's velocity limit.
+        """
+        lay = self.layout
+        sizes = (cmd.qdot_F.shape, cmd.q_F.shape, cmd.v_F.shape)
+        if sizes != ((lay.n_fv,), (lay.n_fq,), (lay.m,)):
+            return f"sizes {sizes}, expected {lay.n_fv}, {lay.n_fq}, {lay.m} values"
+        if not (
+            np.isfinite(cmd.qdot_F).all() and np.isfinite(cmd.q_F).all()
+            and np.isfinite(cmd.v_F).all()
+        ):  # fmt: skip
+            return "a value is not finite"
+        over = np.flatnonzero(~(np.abs(cmd.qdot_F) <= self.max_speed))
+        if over.size:
+            i = int(over[0])
+            return (
+                f"qdot_F[{i}] = {cmd.qdot_F[i]:.6g} beyond the velocity limit {self.max_speed[i]:g}"
+            )
+        return None
+
+    def _progress(self, k: int, n_ticks: int) -> None:
+        if self.quiet:
+            return
+        lat = self.latency.summary()
+        self.say(
+            f"{k / self.rate_hz:.1f} / {(n_ticks - 1) / self.rate_hz:.1f} s: {k} ticks, "
+            f"{self.received - self.late} answered in time, {self.held} held"
+            + (f", {self.invalid_commands} invalid commands" if self.invalid_commands else "")
+            + (
+                f"; latency p50 {lat['p50']:.0f} us, p99 {lat['p99']:.0f} us"
+                if self.received
+                else ""
+            )
+        )
 
     # -- connection -----------------------------------------------------------------------
 
@@ -275,6 +325,7 @@ class Device:
             start = ticker.start()
             self._t0_ns = time.perf_counter_ns()
             next_hello = 0.0
+            next_progress = time.perf_counter() + PROGRESS_EVERY
             for k in range(n_ticks):
                 if self._stop:
                     break
@@ -300,19 +351,36 @@ class Device:
                 # device is free to read it
                 cmd = self._await(k, deadline + self.timeout)
                 plant.lead()
-                if cmd is not None and not cmd.header.flags & p.HOLD:
+                problem = (
+                    None if cmd is None or cmd.header.flags & p.HOLD else self.check_command(cmd)
+                )
+                if problem is not None:
+                    self.invalid_commands += 1
+                    if self.invalid_commands == 1 or self.invalid_commands % 1000 == 0:
+                        self.say(
+                            f"tick {k}: command not applied ({problem}); the follower is "
+                            f"held ({self.invalid_commands} invalid so far)"
+                        )
+                if cmd is not None and problem is None and not cmd.header.flags & p.HOLD:
                     qdot_F, v_F = cmd.qdot_F, cmd.v_F
                     held = 0.0
                 else:
                     qdot_F, held = zero_F, 1.0
                     self.held += 1
-                    if cmd is not None:
+                    if (
+                        cmd is not None
+                        and np.isfinite(cmd.v_F).all()
+                        and cmd.v_F.shape == v_F.shape
+                    ):
                         v_F = cmd.v_F
                 latency = self._tick_latency if cmd is not None else math.nan
                 flags = float(cmd.header.flags) if cmd is not None else math.nan
                 row = plant.follow(qdot_F, v_F)
                 log.append(np.concatenate([row, [held, latency, flags]]))
                 self._add_metrics(metrics, row)
+                if now >= next_progress:
+                    next_progress = now + PROGRESS_EVERY
+                    self._progress(k, n_ticks)
             self._drain(time.perf_counter() + self.timeout)
             self.end.bye(self.session, plant.k, self._stamp(plant.k) if plant.k else 0)
             self.elapsed = time.perf_counter() - start
@@ -402,6 +470,7 @@ class Device:
             "ticks": self.plant.k,
             "in_time": self.received - self.late,
             "held": self.held,
+            "invalid_commands": self.invalid_commands,  # answered in time, refused: held
             "hold_answers": self.hold_answers,  # answered in time, but with HOLD
             "timeout_s": self.timeout,
             "tick_start_late_us": self.jitter.summary(),

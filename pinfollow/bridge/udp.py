@@ -112,6 +112,7 @@ class UdpServe:
         self._peer: Peer | None = None
         self._budget = SHARED_BUDGET
         self._window_end = 0.0
+        self._backlog: list[tuple[bytes, Peer]] = []
 
     @property
     def where(self) -> str:
@@ -122,7 +123,12 @@ class UdpServe:
         """Give ``peer``'s datagrams a socket of their own (``None``: back to the shared one)."""
         if peer == self._peer:
             return
-        if self._session is not None:
+        if self._session is not None:  # what it holds still comes, before anything newer
+            while True:
+                try:
+                    self._backlog.append((self._session.recv(p.MAX_PACKET + 1), self._peer))
+                except OSError:
+                    break
             self._session.close()
             self._session = None
         self._peer = peer
@@ -144,6 +150,8 @@ class UdpServe:
 
         The live session's socket first; the shared one within its budget (module docstring).
         """
+        if self._backlog:
+            return self._decoded(*self._backlog.pop(0))
         session = self._session
         if session is None:
             got = _receive(self._sock, timeout)
