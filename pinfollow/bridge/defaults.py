@@ -6,5 +6,5 @@ DEFAULT_PORT = 47800
 DEFAULT_WATCHDOG = 0.25
 #: Prefix of the LSL stream names (``NAME-measurement``, ``NAME-command``).
 DEFAULT_LSL_NAME = "pinfollow"
-#: The transports.
-TRANSPORTS = ("udp", "lsl")
+#: The transport of ``--transport`` when none is given.
+DEFAULT_TRANSPORT = "udp"

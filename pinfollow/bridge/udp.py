@@ -21,6 +21,7 @@ import select
 import socket
 import sys
 import time
+from typing import cast
 
 import numpy as np
 
@@ -28,6 +29,8 @@ from ..errors import PinfollowError
 from . import protocol as p
 from .transport import Incoming, Peer
 
+#: A UDP address as the socket module gives it: (host, port) or IPv6's 4-tuple.
+Address = tuple[str, int] | tuple[str, int, int, int]
 #: Receive buffer asked of the kernel [bytes]: a burst of datagrams waits there, bounded.
 RECV_BUFFER = 1 << 20
 #: Datagrams of the shared socket read per :data:`BUDGET_WINDOW` while a session is live.
@@ -138,7 +141,7 @@ class UdpServe:
         try:
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
             sock.bind(self.address)
-            sock.connect(peer)
+            sock.connect(cast(Address, peer))
         except OSError:  # the shared socket carries the session then
             sock.close()
             return
@@ -187,7 +190,7 @@ class UdpServe:
             if self._session is not None and peer == self._peer:
                 self._session.send(data)
             else:
-                self._sock.sendto(data, peer)
+                self._sock.sendto(data, cast(Address, peer))
         except OSError:  # the device's port is gone or the buffer is full: it will time out
             pass
 

@@ -6,20 +6,27 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..bridge.defaults import DEFAULT_LSL_NAME, TRANSPORTS
+from ..bridge.defaults import DEFAULT_TRANSPORT
+from ..bridge.transport import Options, Transport, transport, transports
+from ..errors import PinfollowError
 from .common import add_debug, add_overrides
 
 
-def add_link_options(p: argparse.ArgumentParser) -> None:
-    """CONFIG, ``--transport``, ``--lsl-name``, ``--duration``, ``--out``, ``--set`` ... of both sides."""
+def add_link_options(p: argparse.ArgumentParser, side: str) -> None:
+    """CONFIG, ``--transport`` and every transport's options of ``side``, ``--duration``, ``--out``, ..."""
     p.add_argument("config", help="YAML config (the same on both sides)")
-    p.add_argument("--transport", choices=TRANSPORTS, default="udp", help="udp (default) or lsl")
+    known = transports()
     p.add_argument(
-        "--lsl-name",
-        default=DEFAULT_LSL_NAME,
+        "--transport",
+        default=DEFAULT_TRANSPORT,
         metavar="NAME",
-        help=f"LSL: streams NAME-measurement and NAME-command (default {DEFAULT_LSL_NAME})",
+        help=f"how measurements and commands travel: {', '.join(known)} "
+        f"(default {DEFAULT_TRANSPORT})",
     )
+    for kind in known.values():
+        for option in kind.options:
+            if option.side in (side, "both"):
+                p.add_argument(option.flag, metavar=option.metavar, help=option.help)
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
     p.add_argument("--out", help="output folder")
     add_overrides(p)
@@ -30,6 +37,31 @@ def add_link_options(p: argparse.ArgumentParser) -> None:
         help="ask for real-time scheduling (SCHED_FIFO; needs root, CAP_SYS_NICE or an rtprio limit)",
     )
     add_debug(p)
+
+
+def chosen_transport(args: argparse.Namespace, side: str) -> tuple[type[Transport], Options]:
+    """The transport of ``--transport`` and the values of its options.
+
+    Raises:
+        PinfollowError: An unknown transport, or an option of another transport given.
+    """
+    chosen = transport(args.transport)
+    for kind in transports().values():
+        for option in kind.options:
+            if kind is chosen or option.side not in (side, "both"):
+                continue
+            if getattr(args, option.dest, None) is not None and all(
+                o.flag != option.flag for o in chosen.options
+            ):
+                raise PinfollowError(
+                    f"{option.flag} is for --transport {kind.name}, not {chosen.name}"
+                )
+    values = {
+        o.dest: getattr(args, o.dest, None) or o.default
+        for o in chosen.options
+        if o.side in (side, "both")
+    }
+    return chosen, values
 
 
 def out_folder(args: argparse.Namespace, side: str) -> Path:

@@ -3,22 +3,15 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any
 
-from ..bridge.defaults import DEFAULT_PORT
-from ..errors import ConfigError, PinfollowError
-from .bridge_options import add_link_options, out_folder, report
+from ..errors import ConfigError
+from .bridge_options import add_link_options, chosen_transport, out_folder, report
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Add ``device`` to the subcommands of ``pinfollow``."""
     device = sub.add_parser("device", help="a simulated device and person talking to serve")
-    add_link_options(device)
-    device.add_argument(
-        "--connect",
-        metavar="HOST:PORT",
-        help=f"serve's UDP address (default 127.0.0.1:{DEFAULT_PORT})",
-    )
+    add_link_options(device, "device")
     device.add_argument(
         "--rate",
         type=float,
@@ -55,23 +48,10 @@ def cmd_device(args: argparse.Namespace) -> int:
         raise ConfigError(
             f"--timeout: expected a positive number of milliseconds, got {args.timeout:g}"
         )
+    kind, options = chosen_transport(args, "device")
     scenario = load_bridge_scenario(args.config, args.overrides, rate)
     layout = layout_of(scenario)
-    if args.transport == "lsl":
-        if args.connect:
-            raise PinfollowError(
-                "--connect is for --transport udp; LSL finds streams by --lsl-name"
-            )
-        from ..bridge.lsl import LslDevice
-
-        end: Any = LslDevice(args.lsl_name, layout, 1.0 / scenario.dt, args.send_qdot)
-    else:
-        from ..bridge.udp import UdpDevice, parse_address
-
-        host, port = parse_address(args.connect or f"127.0.0.1:{DEFAULT_PORT}", "--connect")
-        if port == 0:
-            raise PinfollowError("--connect: expected serve's port, got 0")
-        end = UdpDevice(host, port, layout)
+    end = kind.device_end(options, layout, 1.0 / scenario.dt, args.send_qdot)
     device = Device(
         scenario,
         end,
