@@ -22,7 +22,17 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from conftest import CONFIGS, REPO
-from test_bridge_processes import SHORT, Link, _env, finish, start_device, start_serve, stop, timing
+from test_bridge_processes import (
+    _NO_LSL,
+    SHORT,
+    Link,
+    _env,
+    finish,
+    start_device,
+    start_serve,
+    stop,
+    timing,
+)
 
 from pinfollow.bridge import protocol as p
 from pinfollow.bridge.config import controller_of, layout_of, load_bridge_scenario
@@ -437,3 +447,31 @@ def test_a_disk_that_fills_mid_session_does_not_stop_the_follower(tmp_path, smal
     after = rows[rows[:, cols.index("t")] > 10.5]  # after serve met the full disk
     assert len(after) > 0 and (after[:, cols.index("bridge.held")] == 0).sum() > 0.5 * len(after)
     assert timing(tmp_path / "device")["serve_byes"] == 0  # serve never stopped its service
+
+
+# -- issue 23: what the commands say --------------------------------------------------
+
+
+def test_the_device_prints_its_progress_during_the_session(tmp_path):
+    link = Link("udp")
+    serve = start_serve(link, tmp_path / "serve")
+    device = start_device(link, tmp_path / "device", "--duration", "6")
+    code, _, err = finish(device)
+    stop(serve)
+    assert code == 0, err
+    lines = [x for x in err.splitlines() if " / 6.0 s: " in x]
+    assert lines and lines[0].startswith("device: 5.0 / 6.0 s: 500 ticks, "), err
+    assert "answered in time" in lines[0] and "held" in lines[0]
+
+
+@pytest.mark.skipif(_NO_LSL is not None, reason=_NO_LSL or "")
+def test_serve_says_where_it_listens_once_per_transport(tmp_path):
+    link = Link("lsl")
+    cmd = [sys.executable, "-m", "pinfollow", "serve", str(EXPERIMENT), "--transport", "lsl",
+           "--lsl-name", link.name, "--duration", "0.5", "--out", str(tmp_path / "s2")]  # fmt: skip
+    out = subprocess.run(cmd, capture_output=True, text=True, env=_env(), timeout=120).stdout
+    line = out.splitlines()[0]
+    assert line.startswith(
+        f"serve: listening on LSL streams {link.name}-measurement / {link.name}-command for "
+    ), line
+    assert "lsl LSL" not in line
