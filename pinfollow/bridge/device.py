@@ -46,7 +46,7 @@ from .transport import DeviceEnd
 HELLO_INTERVAL = 0.2
 #: Send times kept to match answers to measurements (older answers count as dropped).
 SEND_RING = 1 << 16
-#: Seconds between two progress lines on stderr.
+#: Seconds of ticks between two progress lines on stderr.
 PROGRESS_EVERY = 5.0
 
 
@@ -228,12 +228,13 @@ class Device:
             )
         return None
 
-    def _progress(self, k: int, n_ticks: int) -> None:
+    def _progress(self, ticks: int, n_ticks: int) -> None:
+        """A progress line after ``ticks`` of the ``n_ticks`` ticks (every :data:`PROGRESS_EVERY` s)."""
         if self.quiet:
             return
         lat = self.latency.summary()
         self.say(
-            f"{k / self.rate_hz:.1f} / {(n_ticks - 1) / self.rate_hz:.1f} s: {k} ticks, "
+            f"{ticks / self.rate_hz:.1f} / {(n_ticks - 1) / self.rate_hz:.1f} s: {ticks} ticks, "
             f"{self.received - self.late} answered in time, {self.held} held"
             + (f", {self.invalid_commands} invalid commands" if self.invalid_commands else "")
             + (
@@ -325,7 +326,7 @@ class Device:
             start = ticker.start()
             self._t0_ns = time.perf_counter_ns()
             next_hello = 0.0
-            next_progress = time.perf_counter() + PROGRESS_EVERY
+            every = max(int(round(PROGRESS_EVERY * self.rate_hz)), 1)
             for k in range(n_ticks):
                 if self._stop:
                     break
@@ -378,9 +379,8 @@ class Device:
                 row = plant.follow(qdot_F, v_F)
                 log.append(np.concatenate([row, [held, latency, flags]]))
                 self._add_metrics(metrics, row)
-                if now >= next_progress:
-                    next_progress = now + PROGRESS_EVERY
-                    self._progress(k, n_ticks)
+                if (k + 1) % every == 0:
+                    self._progress(k + 1, n_ticks)
             self._drain(time.perf_counter() + self.timeout)
             self.end.bye(self.session, plant.k, self._stamp(plant.k) if plant.k else 0)
             self.elapsed = time.perf_counter() - start
