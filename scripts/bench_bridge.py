@@ -4,6 +4,7 @@
     python scripts/bench_bridge.py --duration 600     # the 10-minute drift run
     python scripts/bench_bridge.py --duration 3600 --only udp   # an hour: serve's memory
     python scripts/bench_bridge.py --realtime         # serve and device with SCHED_FIFO
+    python scripts/bench_bridge.py --only flood       # 1 kHz with and without a local flood
 
 Every measurement runs ``pinfollow serve`` and ``pinfollow device`` as two processes on
 127.0.0.1 and reads their timing.json. The baseline, measured in the same run, is a
@@ -14,7 +15,11 @@ bridge's latency is printed as a ratio to it.
    ticks answered in time, latency percentiles, the achieved rate and its drift (first
    vs last tenth of the run), serve's resident memory over the run and its peak.
 2. The same over LSL (at most 60 s unless ``--lsl-duration``).
-3. configs/experiment_3link.yaml (50 Hz) and configs/human_prosthetic_elbow.yaml
+3. ``flood``: UDP at ``--rate`` for ``--flood-duration`` s (default 20) twice, alone and
+   beside another local process that sends serve ``--flood-rate`` datagrams/s (default
+   100 000; half random bytes, half measurements of a session serve does not know): the
+   device's ticks answered in time and its latency, with and without the flood.
+4. configs/experiment_3link.yaml (50 Hz) and configs/human_prosthetic_elbow.yaml
    (100 Hz), whole schedule: targets reached, and every metric of the device's log beside
    ``pinfollow run`` of the same config (must be within 10 %), and beside the same
    connection in one process with every answer in time (what late ticks change).
@@ -56,10 +61,44 @@ def rss_mb(pid: int) -> float:
 REALTIME: list[str] = []  # ["--realtime"] with --realtime
 
 
+FLOOD = """
+import os, socket, sys, time
+host, port, rate = sys.argv[1], int(sys.argv[2]), float(sys.argv[3])
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+junk = [os.urandom(n) for n in (0, 7, 40, 56, 200, 1500)]
+foreign = b"PFBR" + bytes([1, 4, 0, 0, 99, 0, 0, 0, 24]) + bytes(43)
+batch, t0, sent = 100, time.perf_counter(), 0
+while True:
+    for i in range(batch):
+        try:
+            s.sendto(foreign if i % 2 else junk[i % len(junk)], (host, port))
+        except OSError:
+            pass
+    sent += batch
+    ahead = sent / rate - (time.perf_counter() - t0)
+    if ahead > 0:
+        time.sleep(ahead)
+"""
+
+
+def start_flood(address: str, rate: float) -> subprocess.Popen:
+    """Another local process sending serve ``rate`` datagrams per second."""
+    host, port = address.rsplit(":", 1)
+    return subprocess.Popen([sys.executable, "-c", FLOOD, host, port, str(rate)])
+
+
 def pair(
-    config: Path, out: Path, transport: str, rate: float | None, duration: float | None
+    config: Path,
+    out: Path,
+    transport: str,
+    rate: float | None,
+    duration: float | None,
+    flood_rate: float = 0.0,
 ) -> tuple[dict, dict, list[tuple[float, float]]]:
-    """Run serve and device; returns both timing.json and serve's RSS samples (t, MB)."""
+    """Run serve and device (beside a flood of ``flood_rate`` datagrams/s when > 0).
+
+    Returns both timing.json and serve's RSS samples (t, MB).
+    """
     if transport == "udp":
         s_args, d_args = ["--bind", "127.0.0.1:0"], None
     else:
@@ -75,6 +114,7 @@ def pair(
         raise SystemExit(f"serve did not start: {line}{serve.stderr.read()}")
     if d_args is None:
         d_args = ["--connect", line.split()[4]]
+    flood = start_flood(line.split()[4], flood_rate) if flood_rate > 0 else None
     extra = [] if rate is None else ["--rate", str(rate)]
     extra += [] if duration is None else ["--duration", str(duration)]
     samples: list[tuple[float, float]] = []
@@ -93,6 +133,9 @@ def pair(
         capture_output=True, text=True, env=ENV,
     )  # fmt: skip
     done.set()
+    if flood is not None:
+        flood.kill()
+        flood.wait()
     serve.terminate()
     serve.communicate(timeout=120)
     if device.returncode != 0:
@@ -300,14 +343,23 @@ def main() -> int:
     )
     ap.add_argument("--rate", type=float, default=1000.0, help="tick rate of the timing runs [Hz]")
     ap.add_argument(
-        "--only", choices=["udp", "lsl", "configs"], action="append", help="run only these parts"
+        "--only",
+        choices=["udp", "lsl", "flood", "configs"],
+        action="append",
+        help="run only these parts",
+    )
+    ap.add_argument(
+        "--flood-duration", type=float, default=20.0, help="seconds of each flood run [s]"
+    )
+    ap.add_argument(
+        "--flood-rate", type=float, default=100_000.0, help="datagrams per second of the flood"
     )
     ap.add_argument("--save", help="write the figures as JSON")
     ap.add_argument("--realtime", action="store_true", help="run serve and device with --realtime")
     args = ap.parse_args()
     if args.realtime:
         REALTIME.append("--realtime")
-    parts = args.only or ["udp", "lsl", "configs"]
+    parts = args.only or ["udp", "lsl", "flood", "configs"]
     results: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
         tmp_p = Path(tmp)
@@ -328,6 +380,21 @@ def main() -> int:
             results["lsl"] = timing_report(
                 f"LSL, {args.rate:g} Hz, {d:g} s (experiment_3link)", dev, srv, samples, None
             )
+        if "flood" in parts:
+            d = args.flood_duration
+            for label, rate in (("alone", 0.0), ("flood", args.flood_rate)):
+                dev, srv, samples = pair(
+                    EXPERIMENT, tmp_p / f"flood-{label}", "udp", args.rate, d, rate
+                )
+                title = f"UDP, {args.rate:g} Hz, {d:g} s, " + (
+                    "no flood" if rate == 0 else f"beside a flood of {rate:g} datagrams/s"
+                )
+                results[f"flood_{label}"] = timing_report(title, dev, srv, samples, None)
+                if rate:
+                    read = sum(srv["rejected"].values())
+                    print(
+                        f"serve read {read} of the flood's datagrams (the kernel dropped the rest)"
+                    )
         if "configs" in parts:
             results["experiment_3link"] = compare(EXPERIMENT, 50.0, tmp_p / "exp")
             results["human_prosthetic_elbow"] = compare(HUMAN, 100.0, tmp_p / "human")

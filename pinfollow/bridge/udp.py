@@ -34,7 +34,7 @@ Address = tuple[str, int] | tuple[str, int, int, int]
 #: Receive buffer asked of the kernel [bytes]: a burst of datagrams waits there, bounded.
 RECV_BUFFER = 1 << 20
 #: Datagrams of the shared socket read per :data:`BUDGET_WINDOW` while a session is live.
-SHARED_BUDGET = 200
+SHARED_BUDGET = 20
 #: [s]
 BUDGET_WINDOW = 0.01
 #: Whether the kernel gives a connected socket sharing a port (``SO_REUSEPORT``) the
