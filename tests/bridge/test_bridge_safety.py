@@ -437,7 +437,7 @@ def test_a_disk_that_fills_mid_session_does_not_stop_the_follower(tmp_path, smal
     assert code == 0, err
     assert serve.poll() is None  # still serving after the disk filled
     filler.unlink()
-    _, _, s_err = stop(serve)
+    s_code, _, s_err = stop(serve)
     said = s_err.split("cannot be written")[0]
     assert "trajectory.csv cannot be written" in s_err and "keeps serving" in s_err, s_err
     assert "Traceback" not in said and "ended by the device" not in said
@@ -447,6 +447,15 @@ def test_a_disk_that_fills_mid_session_does_not_stop_the_follower(tmp_path, smal
     after = rows[rows[:, cols.index("t")] > 10.5]  # after serve met the full disk
     assert len(after) > 0 and (after[:, cols.index("bridge.held")] == 0).sum() > 0.5 * len(after)
     assert timing(tmp_path / "device")["serve_byes"] == 0  # serve never stopped its service
+    # at the end serve writes what it can (the space freed meanwhile): the rows it logged,
+    # metrics.json, timing.json and config.yaml, in a folder marked as not a whole run
+    kept = small_disk / "serve"
+    assert {"metrics.json", "timing.json", "config.yaml"} <= {f.name for f in kept.iterdir()}, (
+        sorted(f.name for f in kept.iterdir()),
+        s_err,
+    )
+    assert timing(kept)["sessions"] == 1
+    assert s_code == 2 and "Traceback" not in s_err, s_err
 
 
 # -- issue 23: what the commands say --------------------------------------------------
