@@ -84,3 +84,27 @@ follower:
 simulation:
   dt: 0.01
   initial: {elv_angle_r: 1.0, shoulder_elv_r: 0.3, elbow_flexion_r: 0.5}
+# An ISB-style upper-body marker set for `pinfollow ik` (docs/mocap.md, with a picture), on
+# the marker sites MyoSuite's model carries (each marker sits on its site: at = 0):
+# thorax C7 (C7_marker_r), T8 (thoracis_spine), PX (chest: the lower sternum); SC on the
+# clavicle (Clavicle_marker_r) and AC on the scapula (Shoulder_marker_r, the acromion),
+# which the shoulder rhythm moves with shoulder_elv_r; UA (Bicep_marker_r, mid-humerus),
+# EL, EM (lateral, medial epicondyle) on the humerus; FA (Forearm_marker_r), RS, US
+# (radial, ulnar styloid) on the forearm. The thorax markers ride on the five lumbar
+# vertebrae, the clavicle and scapula markers on the coupled shoulder girdle: the IK solves
+# the 7 independent coordinates through the couplings. The capture volume is Motive's
+# Y-up: its y is the world's z.
+markers:
+  set:
+    C7: {frame: C7_marker_r, at: [0.0, 0.0, 0.0]}
+    T8: {frame: thoracis_spine, at: [0.0, 0.0, 0.0]}
+    PX: {frame: chest, at: [0.0, 0.0, 0.0]}
+    SC: {frame: Clavicle_marker_r, at: [0.0, 0.0, 0.0]}
+    AC: {frame: Shoulder_marker_r, at: [0.0, 0.0, 0.0]}
+    UA: {frame: Bicep_marker_r, at: [0.0, 0.0, 0.0]}
+    EL: {frame: Elbow_Lateral_marker_r, at: [0.0, 0.0, 0.0]}
+    EM: {frame: Elbow_Medial_marker_r, at: [0.0, 0.0, 0.0]}
+    FA: {frame: Forearm_marker_r, at: [0.0, 0.0, 0.0]}
+    RS: {frame: Radius_marker_r, at: [0.0, 0.0, 0.0]}
+    US: {frame: Ulna_marker_r, at: [0.0, 0.0, 0.0]}
+  world: {rpy: [1.5707963267948966, 0.0, 0.0]}

@@ -91,3 +91,31 @@ follower:
 simulation:
   dt: 0.01
   initial: {z1_joint2: 2.3, z1_joint3: -1.0}
+# A marker set for `pinfollow ik` (docs/mocap.md, with a picture): the person's ISB-style
+# upper-body set on the marker sites MyoSuite's model carries (each marker on its site:
+# at = 0; the same set as myo_prosthetic_elbow's) — thorax C7, T8, PX; SC (clavicle), AC
+# (acromion); UA, EL, EM on the humerus; FA, RS, US on the forearm: the locked arm rides
+# on the trunk, so they all follow the three trunk coordinates through the lumbar
+# couplings — and a cluster on the robot, Z1_* [m] in its links' frames: one on its base
+# plate, one on link 3, one on link 4 and three on the gripper, which together determine
+# its six joints. The capture volume is Motive's Y-up: its y is the world's z.
+markers:
+  set:
+    C7: {frame: C7_marker_r, at: [0.0, 0.0, 0.0]}
+    T8: {frame: thoracis_spine, at: [0.0, 0.0, 0.0]}
+    PX: {frame: chest, at: [0.0, 0.0, 0.0]}
+    SC: {frame: Clavicle_marker_r, at: [0.0, 0.0, 0.0]}
+    AC: {frame: Shoulder_marker_r, at: [0.0, 0.0, 0.0]}
+    UA: {frame: Bicep_marker_r, at: [0.0, 0.0, 0.0]}
+    EL: {frame: Elbow_Lateral_marker_r, at: [0.0, 0.0, 0.0]}
+    EM: {frame: Elbow_Medial_marker_r, at: [0.0, 0.0, 0.0]}
+    FA: {frame: Forearm_marker_r, at: [0.0, 0.0, 0.0]}
+    RS: {frame: Radius_marker_r, at: [0.0, 0.0, 0.0]}
+    US: {frame: Ulna_marker_r, at: [0.0, 0.0, 0.0]}
+    Z1_BASE: {frame: z1_link00, at: [0.06, 0.0, 0.02]}
+    Z1_L3: {frame: z1_link03, at: [0.0, 0.05, 0.0]}
+    Z1_L4: {frame: z1_link04, at: [0.0, 0.05, 0.0]}
+    Z1_G1: {frame: z1_gripperStator, at: [0.0, 0.04, 0.0]}
+    Z1_G2: {frame: z1_gripperStator, at: [0.0, -0.04, 0.0]}
+    Z1_G3: {frame: z1_gripperStator, at: [0.05, 0.0, 0.03]}
+  world: {rpy: [1.5707963267948966, 0.0, 0.0]}

@@ -7,6 +7,11 @@ at the world origin, i.e. ``data.J q̇`` over the coordinates that move that joi
 ``computeJointJacobians`` therefore gives every marker's Jacobian
 ``J_m = S_m ⊙ (J_lin − [x_m]× J_ang)`` (``S_m``: the tangent coordinates that move the
 marker; the linear ``LOCAL_WORLD_ALIGNED`` Jacobian of the marker's point).
+
+On a model with coupled joints (``q = q0 + C q_r``: Pinocchio mimic joints, e.g. MyoSuite's
+shoulder rhythm) ``data.J`` has a column per joint motion, coupled ones included
+(``nvExtended``); there each marker's Jacobian on the independent coordinates,
+``J_r = J C``, is Pinocchio's own ``getFrameJacobian`` of the marker's frame.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ConfigError, UnknownFrameError
+from ..models.coupling import source_of
 from .markerset import MarkerSet
 
 #: ``E[j, i, k] = ε_ijk``: ``p × v = Σ_j p_j (E[j] v)``, the cross product as a linear map of p.
@@ -35,12 +41,18 @@ def joint_of_tangent(model: pin.Model) -> np.ndarray:
 
 
 def support_mask(model: pin.Model, joints: np.ndarray) -> np.ndarray:
-    """``S[m, k]``: tangent coordinate k moves joint ``joints[m]`` (M × nv, bool)."""
+    """``S[m, k]``: tangent coordinate k moves joint ``joints[m]`` (M × nv, bool).
+
+    Through a coupling too: coordinate k moves a joint when it drives a joint on that
+    joint's path from the root, its own or a coupled (mimic) joint following it; the
+    independent joint of a coupled coordinate may sit off that path (a leaf added before
+    the joints it drives: :mod:`pinfollow.models.coupling`).
+    """
     owner = joint_of_tangent(model)
     out = np.zeros((len(joints), model.nv), dtype=bool)
     for m, jid in enumerate(joints):
-        supports = {int(s) for s in model.supports[int(jid)]}
-        out[m] = [int(o) in supports for o in owner]
+        sources = {source_of(model, int(s)) for s in model.supports[int(jid)] if int(s) > 0}
+        out[m] = [int(o) in sources for o in owner]
     return out
 
 
@@ -92,6 +104,8 @@ class MarkerKinematics:
         self.offsets = np.array(offsets, dtype=float).reshape(-1, 3)
         self.support = support_mask(own, self.joints)
         nv = own.nv
+        #: coupled joints: data.J is over every joint motion, Pinocchio reduces it per frame
+        self.coupled = own.nvExtended != own.nv
         # views into data: they follow every update of the kinematics
         self._marker_views = [self.data.oMf[int(f)].translation for f in ids]
         J = self.data.J
@@ -117,6 +131,13 @@ class MarkerKinematics:
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
         P = np.array(self._marker_views)
+        if self.coupled:
+            frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+            rows = [
+                pin.getFrameJacobian(self.model, self.data, int(f), frame)[:3]
+                for f in self.frame_ids
+            ]
+            return P, np.array(rows).reshape(self.n, -1)
         G = (_LEVI_CIVITA_9 @ self._J_ang).reshape(3, -1)  # rows j: [e_j]× J_ang, flattened
         J = self._J_lin.reshape(1, -1) - P @ G  # J_lin − [x_m]× J_ang
         J *= self._mask
