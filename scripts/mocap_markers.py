@@ -3,6 +3,8 @@
     python scripts/mocap_markers.py                  # writes docs/mocap_markers_*.png
     python scripts/mocap_markers.py --out DIR
 
+The MyoSuite configs' pictures need the biomech extra (pip install 'pinfollow[biomech]').
+
 Each picture shows the model at its config's ``simulation.initial`` posture in two views
 (from the side: world x, z; from the front: world y, z) [m]: the segments (a line from
 each joint to its parent joint, and from its joint to each frame a marker is on) and each
@@ -31,6 +33,8 @@ ROOT = Path(__file__).resolve().parent.parent
 PICTURES = {
     "arm": ROOT / "configs" / "experiment_3link.yaml",
     "human": ROOT / "configs" / "human_prosthetic_elbow.yaml",
+    "myo": ROOT / "configs" / "myo_prosthetic_elbow.yaml",
+    "myo_supernumerary": ROOT / "configs" / "myo_supernumerary_arm.yaml",
 }
 #: (horizontal, vertical) world axes of each view, and its name
 VIEWS = (
