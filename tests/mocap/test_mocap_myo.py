@@ -167,3 +167,23 @@ def test_ik_on_a_synthetic_trial_writes_angles_a_recording_replays(tmp_path, cap
     n = len(traj)
     assert n == 141
     np.testing.assert_allclose(traj.q[:, leader], rows[:n, 1:][:, leader], atol=1e-12)
+
+
+def test_the_forearm_hidden_holds_the_elbow_and_solves_the_rest():
+    """The rank test on the coupled model: no forearm marker seen → the elbow (only) is held."""
+    s, model, markers = scenario_of("elbow")
+    q = postures(model, s.q0, 1, seed=4)[0]
+    lab = world_to_lab(markers, world_positions(model, markers, q))[0]
+    for name in ("FA", "RS", "US"):
+        lab[markers.names.index(name)] = np.nan
+    frame = MarkerIK(model, markers, q0=s.q0).solve(lab)
+    elbow = model.joints[model.getJointId("elbow_flexion_r")].idx_v
+    assert frame.held.tolist() == [k == elbow for k in range(model.nv)]
+    assert frame.q[elbow] == s.q0[elbow]
+    others = [k for k in range(model.nq) if k != elbow]
+    np.testing.assert_allclose(frame.q[others], q[others], atol=1e-7)
+    # and a set without them cannot determine the elbow at all: named by its coordinate
+    upper = MarkerSet(
+        tuple(m for m in markers.markers if m.name not in ("FA", "RS", "US")), markers.world
+    )
+    assert "elbow_flexion_r" in MarkerIK(model, upper, q0=s.q0).undetermined(s.q0)
