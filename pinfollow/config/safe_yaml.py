@@ -16,11 +16,22 @@ Every YAML pinfollow reads (config files, a run folder's ``config.yaml``, the va
   Keys brought in by a merge (``<<: *base``) may be overridden, as YAML intends.
 * **Keys** are plain scalars (no mappings or lists as keys) of at most
   :data:`MAX_KEY_CHARS` characters.
-* **Numbers:** ``1e-3``, ``1E5``, ``-2e-3``, ``+1e3`` (no dot; YAML 1.1 reads them as
-  strings) are floats, as a user means them; a quoted ``'1e-3'`` stays a string. An
+* **Numbers:** ``1e-3``, ``1E5``, ``-2e-3``, ``+1e3`` (no dot) and ``-.5`` (a sign
+  before the dot) are floats, as a user means them and YAML 1.2 reads them (YAML 1.1 reads
+  them as strings); a quoted ``'1e-3'`` stays a string. An
   integer literal of more than :data:`MAX_INT_DIGITS` digits is an error (it overflowed
   float conversion later), and so is a float literal beyond the float range (``1e999``
   would silently become ``inf``; ``.inf`` says so explicitly).
+* **YAML 1.1's surprises** (:func:`yaml11_surprise`): a plain (unquoted) scalar that YAML
+  1.1 (PyYAML) and YAML 1.2 read as different values, or as a number other than the
+  decimal one a reader sees, is an error that says how to write it: base 60 (``1:30``
+  is 90 in YAML 1.1), leading zeros (``010`` is octal 8 in YAML 1.1, 10 in YAML 1.2;
+  ``08`` is a string in YAML 1.1), ``0x``, ``0o`` and ``0b`` forms, ``_`` between digits
+  (``1_000``), and the booleans ``yes``, ``no``, ``on``, ``off`` (strings in YAML 1.2).
+  Numbers are written in decimal (``10``, ``-2.5``, ``.5``, ``1e-3``); ``true`` and
+  ``false`` are the booleans; quoted, any of these texts stays a string.
+  :class:`BoundedDumper` quotes every string these rules would refuse or read as another
+  value, so what pinfollow writes reads back equal.
 
 Each refusal is a :class:`~pinfollow.errors.ConfigError` naming the file, the dotted key
 (as far as the text got) and the line.
@@ -58,19 +69,50 @@ MAX_KEY_CHARS = 256
 _INT_TAG = "tag:yaml.org,2002:int"
 _FLOAT_TAG = "tag:yaml.org,2002:float"
 _MERGE_TAG = "tag:yaml.org,2002:merge"
+_BOOL_TAG = "tag:yaml.org,2002:bool"
+_STR_TAG = "tag:yaml.org,2002:str"
 _INF_LITERAL = re.compile(r"^[-+]?\.(inf|Inf|INF)$")
+#: Floats YAML 1.1 reads as strings: with an exponent it needs a dot and a sign (1.0e+3),
+#: and a leading dot takes no sign (-.5); YAML 1.2 and every language read these as numbers.
+_EXPONENT_FLOAT = re.compile(
+    r"^(?:[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+|[-+]\.[0-9_]+)$"
+)
+#: An integer as everyone reads it: decimal digits without a leading zero.
+_DECIMAL_INT = re.compile(r"^[-+]?(?:0|[1-9][0-9]*)$")
+#: Digits with a leading zero: octal in YAML 1.1 (``010`` = 8), a string there with an 8
+#: or a 9 (``08``), decimal in YAML 1.2.
+_LEADING_ZERO = re.compile(r"^[-+]?0[0-9_]+$")
+#: YAML 1.2's octal form (``0o17`` = 15), a string in YAML 1.1.
+_OCTAL_12 = re.compile(r"^[-+]?0o[0-7]+$")
+#: Booleans of YAML 1.1 only (YAML 1.2 reads them as strings).
+_YAML11_BOOLS = frozenset(
+    v for w in ("yes", "no", "on", "off") for v in (w, w.capitalize(), w.upper())
+)
 
 
 class BoundedLoader(yaml.SafeLoader):
     """``yaml.SafeLoader`` that also reads ``1e-3`` (exponent, no dot) as a float."""
 
 
-# YAML 1.1 floats need a dot and a signed exponent (1.0e+3); these need neither.
-BoundedLoader.add_implicit_resolver(
-    _FLOAT_TAG,
-    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
-    list("-+.0123456789"),
-)
+BoundedLoader.add_implicit_resolver(_FLOAT_TAG, _EXPONENT_FLOAT, list("-+.0123456789"))
+
+
+class BoundedDumper(yaml.SafeDumper):
+    """``yaml.SafeDumper`` that quotes a string :class:`BoundedLoader` would not read back.
+
+    A string such as ``'1e-3'`` (a float for :class:`BoundedLoader`), ``'08'`` or
+    ``'0o17'`` (refused as YAML 1.1 surprises) is written in quotes.
+    """
+
+
+BoundedDumper.add_implicit_resolver(_FLOAT_TAG, _EXPONENT_FLOAT, list("-+.0123456789"))
+BoundedDumper.add_implicit_resolver(_INT_TAG, _LEADING_ZERO, list("-+0"))
+BoundedDumper.add_implicit_resolver(_INT_TAG, _OCTAL_12, list("-+0"))
+
+
+def dump_yaml(data: Any) -> str:
+    """YAML text of plain values that :func:`load_yaml` reads back equal (block style)."""
+    return yaml.dump(data, Dumper=BoundedDumper, sort_keys=False, default_flow_style=None)
 
 
 def load_yaml(text: str, *, file: str | None = None, key: str | None = None) -> Any:
@@ -272,10 +314,95 @@ def _count(n: int) -> str:
     return f"{n:,}" if n < 10**12 else f"{float(n):.3g}"
 
 
+def yaml11_surprise(node: ScalarNode) -> str | None:
+    """What is wrong with a plain scalar YAML 1.1 and YAML 1.2 read differently, or ``None``.
+
+    The forms (see the module docstring): base 60, leading zeros, ``0x``/``0o``/``0b``,
+    ``_`` between digits, the booleans ``yes``/``no``/``on``/``off``. Quoted scalars
+    are strings and never refused.
+
+    Returns:
+        The problem and how to write the value, without the line.
+    """
+    if node.style is not None:  # quoted (or a block scalar): a string as written
+        return None
+    text = node.value
+    quote = f"or quote it ('{text}') for the text"
+    if node.tag == _BOOL_TAG and text in _YAML11_BOOLS:
+        value = text.lower() in ("yes", "on")
+        return (
+            f"{text} is the boolean {str(value).lower()} in YAML 1.1 but a string in YAML "
+            f"1.2; write {str(value).lower()} for the boolean, {quote}"
+        )
+    if node.tag not in (_INT_TAG, _FLOAT_TAG, _STR_TAG):
+        return None
+    if node.tag == _STR_TAG:
+        if _OCTAL_12.match(text):
+            return (
+                f"{text} is the octal number {int(text, 8)} in YAML 1.2 but a string in YAML "
+                f"1.1; numbers are written in decimal: write {int(text, 8)}, {quote}"
+            )
+        if _LEADING_ZERO.match(text) and "_" not in text:
+            return (
+                f"{text} has a leading zero: YAML 1.2 reads it as {int(text, 10)}, YAML 1.1 "
+                f"as a string; write {int(text, 10)}, {quote}"
+            )
+        return None
+    if node.tag == _INT_TAG and _DECIMAL_INT.match(text):
+        return None
+    plain = text.replace("_", "")
+    sign = -1 if plain.startswith("-") else 1
+    digits = plain.lstrip("-+")
+    if ":" in text:
+        seconds = 0.0
+        for part in digits.split(":"):
+            seconds = 60 * seconds + float(part)
+        value = sign * seconds
+        shown = f"{int(value)}" if node.tag == _INT_TAG else repr(value)
+        return (
+            f"{text} is a base-60 number in YAML 1.1 (read as {shown}) but a string in "
+            f"YAML 1.2; write {shown} for that number, {quote}"
+        )
+    if node.tag == _FLOAT_TAG:
+        if "_" in text:
+            return (
+                f"{text} has '_' between its digits (YAML 1.1 drops them, YAML 1.2 reads "
+                f"a string); write {plain}, {quote}"
+            )
+        return None
+    bases = {"0x": (16, "hexadecimal"), "0o": (8, "octal"), "0b": (2, "binary")}
+    base, name = bases.get(digits[:2].lower(), (0, ""))
+    if base:
+        value = sign * int(digits[2:], base)
+        return (
+            f"{text} is the {name} number {value}; numbers are written in decimal: write "
+            f"{value}, {quote}"
+        )
+    if "_" in text and not _LEADING_ZERO.match(text):
+        return (
+            f"{text} has '_' between its digits (YAML 1.1 drops them, YAML 1.2 reads a "
+            f"string); write {plain}, {quote}"
+        )
+    octal = sign * int(digits, 8)
+    decimal = sign * int(digits, 10)
+    if octal == decimal:
+        return f"{text} has a leading zero; write {decimal} without it, {quote}"
+    return (
+        f"{text} has a leading zero, which makes it the octal number {octal} in YAML 1.1 "
+        f"(YAML 1.2 reads {decimal}); write {decimal} (or {octal} for the octal value) "
+        "without the leading zero"
+    )
+
+
 def _check_scalar(node: ScalarNode, key: str | None, file: str | None) -> None:
-    """Integer literals of bounded length; float literals inside the float range."""
+    """YAML 1.1 surprises, integer literals of bounded length, floats inside the float range."""
     line = node.start_mark.line + 1
-    if node.tag == _INT_TAG:
+    numeric = node.tag == _INT_TAG or (
+        node.tag == _STR_TAG
+        and node.style is None
+        and bool(_LEADING_ZERO.match(node.value) or _OCTAL_12.match(node.value))
+    )
+    if numeric:
         digits = sum(c.isalnum() for c in node.value)
         if digits > MAX_INT_DIGITS:
             raise ConfigError(
@@ -285,7 +412,10 @@ def _check_scalar(node: ScalarNode, key: str | None, file: str | None) -> None:
                 key,
                 file,
             )
-    elif node.tag == _FLOAT_TAG:
+    surprise = yaml11_surprise(node)
+    if surprise is not None:
+        raise ConfigError(f"{surprise} (line {line})", key, file)
+    if node.tag == _FLOAT_TAG:
         text = node.value.replace("_", "")
         if ":" not in text and not _INF_LITERAL.match(text):
             try:

@@ -9,11 +9,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from ..errors import ConfigError
 from .reader import kind
-from .safe_yaml import MAX_YAML_BYTES, load_yaml, yaml_value
+from .safe_yaml import MAX_YAML_BYTES, dump_yaml, load_yaml, yaml_value
 
 
 def read_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
@@ -111,8 +110,8 @@ def _override_items(
 
 
 def dump_config(config: Mapping[str, Any]) -> str:
-    """The resolved configuration as YAML text."""
-    return yaml.safe_dump(_plain(config), sort_keys=False, default_flow_style=None)
+    """The resolved configuration as YAML text (read back equal by :func:`read_yaml`)."""
+    return dump_yaml(_plain(config))
 
 
 def _plain(value: Any) -> Any:

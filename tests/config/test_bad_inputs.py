@@ -247,6 +247,26 @@ YAML_CASES = [
     ("a list as a key", "? [a, b]\n: 1\n", ["a key must be a plain name or number"]),
     ("binary file", bytes(range(256)), ["not a text file (byte 128 is not UTF-8)"]),
     ("larger than 4 MiB", "# " + "x" * (4 * 1024 * 1024) + "\n", ["larger than 4 MiB"]),
+    (
+        "a base-60 number: `target_duration: 1:30`",
+        "task:\n  target_duration: 1:30\n",
+        ["task.target_duration", "base-60 number in YAML 1.1 (read as 90)", "write 90"],
+    ),
+    (
+        "a leading-zero integer: `alpha: 010`",
+        "follower:\n  alpha: 010\n",
+        ["follower.alpha", "the octal number 8 in YAML 1.1", "write 10"],
+    ),
+    (
+        "a hexadecimal integer: `seed: 0x1F`",
+        "simulation:\n  measurement: {seed: 0x1F}\n",
+        ["simulation.measurement.seed", "hexadecimal number 31", "write 31"],
+    ),
+    (
+        "a YAML 1.1 boolean: `enabled: yes`",
+        "limits:\n  enabled: yes\n",
+        ["limits.enabled", "the boolean true in YAML 1.1 but a string in YAML 1.2", "write true"],
+    ),
 ]
 
 

@@ -7,6 +7,7 @@ keys, anchors used for reuse), and that a hostile config cannot make ``check`` a
 
 from __future__ import annotations
 
+import math
 import tracemalloc
 
 import pytest
@@ -29,7 +30,7 @@ BASE = (
 @pytest.mark.parametrize(
     "text, value",
     [("1e-3", 0.001), ("1E5", 1e5), ("-2e-3", -0.002), ("+1e3", 1000.0), ("1.5e3", 1500.0),
-     (".5e1", 5.0), ("2e+2", 200.0), ("1_000e-3", 1.0)],
+     (".5e1", 5.0), ("2e+2", 200.0), ("1000e-3", 1.0), ("-.5", -0.5), ("+.25", 0.25)],
 )  # fmt: skip
 def test_exponents_without_a_dot_are_numbers(text, value):
     assert load_yaml(f"a: {text}") == {"a": value}
@@ -136,3 +137,90 @@ def test_a_huge_integer_from_python_is_a_config_error():
         match="follower.alpha: expected a finite number, got an integer of about 5001 digits",
     ):
         pf.load_config(PAPER_3LINK, {"follower.alpha": 10**5000})
+
+
+# YAML 1.1's surprises: (plain text, what the message says to write)
+SURPRISES = [
+    ("1:30", "write 90 for that number"),
+    ("-1:30", "write -90 for that number"),
+    ("1:30.5", "write 90.5 for that number"),
+    ("190:20:30", "write 685230 for that number"),
+    ("010", "octal number 8 in YAML 1.1 (YAML 1.2 reads 10); write 10 (or 8"),
+    ("-010", "write -10 (or -8"),
+    ("00", "write 0 without it"),
+    ("0_10", "write 10 (or 8"),
+    ("08", "YAML 1.2 reads it as 8, YAML 1.1 as a string; write 8"),
+    ("0o17", "octal number 15 in YAML 1.2 but a string in YAML 1.1; "),
+    ("0x1F", "hexadecimal number 31; numbers are written in decimal: write 31"),
+    ("-0x1F", "write -31"),
+    ("0b101", "binary number 5; numbers are written in decimal: write 5"),
+    ("1_000", "write 1000,"),
+    ("1__0", "write 10,"),
+    ("1_000.5", "write 1000.5,"),
+    ("1_000e-3", "write 1000e-3,"),
+    ("yes", "the boolean true in YAML 1.1 but a string in YAML 1.2; write true"),
+    ("Yes", "write true"),
+    ("ON", "write true"),
+    ("no", "the boolean false in YAML 1.1"),
+    ("Off", "write false"),
+]
+
+
+@pytest.mark.parametrize("text, says", SURPRISES, ids=[t for t, _ in SURPRISES])
+def test_yaml_1_1_surprises_are_refused_with_how_to_write_them(text, says):
+    with pytest.raises(pf.ConfigError) as info:
+        load_yaml(f"task:\n  target_duration: {text}\n", file="c.yaml")
+    message = str(info.value)
+    assert message.startswith(f"c.yaml: task.target_duration: {text} ") and says in message
+    assert f"or quote it ('{text}') for the text" in message or "leading zero, which" in message
+    assert message.endswith("(line 2)")
+    # quoted, it is the text as written; as a key, it is refused the same way
+    assert load_yaml(f"a: '{text}'") == {"a": text}
+    with pytest.raises(pf.ConfigError, match="^weights: "):
+        load_yaml(f"weights: {{{text}: 1.0}}")
+
+
+@pytest.mark.parametrize(
+    "text, value",
+    [("10", 10), ("-2", -2), ("+3", 3), ("0", 0), ("-0", 0), (".5", 0.5), ("-.5", -0.5),
+     ("5.", 5.0), ("0.25", 0.25), ("00.5", 0.5), ("1e-3", 0.001), (".inf", math.inf),
+     ("true", True), ("False", False), ("y", "y"), ("n", "n"), ("x", "x"), ("hip_01", "hip_01"),
+     ("a:b", "a:b"), ("1:3x", "1:3x")],
+)  # fmt: skip
+def test_what_every_yaml_reads_alike_is_accepted(text, value):
+    assert load_yaml(f"a: {text}") == {"a": value}
+
+
+@pytest.mark.parametrize(
+    "replace, key, says",
+    [
+        ("target_duration: 80.0", "task.target_duration", "1:30 is a base-60 number"),
+        ("alpha: 10.0", "follower.alpha", "010 has a leading zero"),
+    ],
+)
+def test_a_config_file_and_set_refuse_the_issue_s_examples(tmp_path, capsys, replace, key, says):
+    value = says.split()[0]
+    path = tmp_path / "c.yaml"
+    path.write_text(BASE.replace(replace, f"{replace.split(':')[0]}: {value}"))
+    assert BASE != path.read_text()
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}: {key}: {says}" in err and "Traceback" not in err
+    assert main(["check", str(PAPER_3LINK), "--set", f"{key}={value}"]) == 2
+    err = capsys.readouterr().err
+    assert f"--set {key}=...: {says}" in err
+    assert main(["check", str(PAPER_3LINK), "--set", f"{key}='{value}'"]) == 2
+    assert "expected a number, got the string" in capsys.readouterr().err  # quoted: a string
+    grid = ["sweep", str(PAPER_3LINK), "--out", str(tmp_path / "no"), "--grid", f"{key}=5,{value}"]
+    assert main(grid) == 2
+    assert f"--grid {key}=...: {says}" in capsys.readouterr().err
+    assert not (tmp_path / "no").exists()
+
+
+def test_strings_that_look_like_refused_numbers_are_written_quoted_and_read_back(tmp_path):
+    texts = [t for t, _ in SURPRISES] + ["1e-3", "-.5", "0o7", "-08", "True", "y"]
+    s = pf.load_config(PAPER_3LINK, {"description": texts, "name": "08"})
+    dumped = dump_config(s.config)
+    back = load_yaml(dumped)
+    assert back["description"] == texts and back["name"] == "08"
+    assert yaml.safe_load(dumped)["description"] == texts  # any YAML 1.1 reader agrees
