@@ -12,21 +12,47 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
+#: Most characters of a name (a joint, a frame, a file, a key, a value) a message echoes.
+MAX_SHOWN_CHARS = 80
+
+
+def shown(name: object, *, quoted: bool = True, limit: int = MAX_SHOWN_CHARS) -> str:
+    """A name as a message echoes it: quoted (``repr``), cut after ``limit`` characters.
+
+    Names come from files and configs a user may not have written: a 100 kB joint name
+    is shown as its first characters and its length, ``'aaaa...' (100,000 characters)``.
+
+    Args:
+        name: The name (any object: its ``str``).
+        quoted: Quote it as ``repr`` does (``'hip'``); else the bare text (for lists).
+        limit: Characters kept.
+    """
+    text = str(name)
+    if len(text) <= limit:
+        return repr(text) if quoted else text
+    head = repr(text[:limit]) if quoted else text[:limit]
+    cut = f"{head[:-1]}...{head[-1]}" if quoted else f"{head}..."
+    return f"{cut} ({len(text):,} characters)"
+
 
 def suggest(name: str, valid: Iterable[str], n: int = 3) -> str:
     """Return a "did you mean" phrase for ``name`` among ``valid`` names, or ``""``."""
-    close = difflib.get_close_matches(name, list(valid), n=n, cutoff=0.5)
+    names = list(valid)
+    if len(str(name)) > MAX_SHOWN_CHARS * 4:  # nothing that long is meant as a valid name
+        return ""
+    close = difflib.get_close_matches(name, names, n=n, cutoff=0.5)
     if not close:
         return ""
-    return " Did you mean " + " or ".join(repr(c) for c in close) + "?"
+    return " Did you mean " + " or ".join(shown(c) for c in close) + "?"
 
 
-def _listing(valid: Iterable[str], limit: int = 40) -> str:
+def listing(valid: Iterable[object], limit: int = 40) -> str:
+    """Names for a message: the first ``limit``, each cut by :func:`shown`, and how many more."""
     names = list(valid)
-    shown = ", ".join(names[:limit])
+    text = ", ".join(shown(n, quoted=False) for n in names[:limit])
     if len(names) > limit:
-        shown += f", ... ({len(names) - limit} more)"
-    return shown
+        text += f", ... ({len(names) - limit} more)"
+    return text
 
 
 class PinfollowError(Exception):
@@ -58,7 +84,7 @@ class ConfigError(PinfollowError, ValueError):
         if file:
             where.append(str(file))
         if key:
-            where.append(key)
+            where.append(shown(key, quoted=False, limit=2 * MAX_SHOWN_CHARS))
         prefix = ": ".join(where)
         super().__init__(f"{prefix}: {problem}" if prefix else problem)
 
@@ -112,8 +138,8 @@ class UnknownJointError(PinfollowError, KeyError):
         self.name = name
         self.valid = list(valid)
         self.message = (
-            f"unknown {what} {name!r}.{suggest(name, self.valid)} "
-            f"Valid {what}s: {_listing(self.valid)}"
+            f"unknown {what} {shown(name)}.{suggest(name, self.valid)} "
+            f"Valid {what}s: {listing(self.valid)}"
         )
         super().__init__(self.message)
 

@@ -39,6 +39,8 @@ from .environment import environment, environment_differences
 
 #: Address schemes that run over TCP (reachability is checked with a plain connection).
 _TCP_SCHEMES = ("tcp", "tls", "ws", "wss")
+#: Largest first message a Dask server may send (its handshake is a few hundred bytes).
+MAX_HANDSHAKE_BYTES = 1 << 20
 #: The name of the warm-up plugin on the workers (a new registration replaces the last).
 WARM_UP_PLUGIN = "pinfollow-warm-up"
 
@@ -67,8 +69,9 @@ def check_reachable(address: str, timeout: float) -> None:
         ) from None
     if scheme in _TCP_SCHEMES:
         try:
-            with socket.create_connection((host, int(port)), timeout=timeout):
-                pass
+            with socket.create_connection((host, int(port)), timeout=timeout) as sock:
+                if scheme == "tcp":
+                    _check_first_frame(address, sock, timeout)
         except (OSError, OverflowError, ValueError) as exc:
             reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
             raise ClusterError(
@@ -82,10 +85,51 @@ def check_reachable(address: str, timeout: float) -> None:
             f"--scheduler {address}: cannot connect (no answer as a Dask scheduler within "
             f"{timeout:g} s)"
         ) from None
+    except MemoryError:  # a length no Dask message has
+        raise ClusterError(
+            f"--scheduler {address}: cannot connect (not a Dask scheduler: its answer is no "
+            "Dask message)"
+        ) from None
     except Exception as exc:
         raise ClusterError(f"--scheduler {address}: cannot connect ({exc})") from None
     if not isinstance(identity, dict) or identity.get("type") != "Scheduler":
         raise ClusterError(f"--scheduler {address}: cannot connect (not a Dask scheduler)")
+
+
+def _check_first_frame(address: str, sock: socket.socket, timeout: float) -> None:
+    """Refuse a server whose first bytes are no Dask message, before Dask's client reads them.
+
+    A Dask server writes its handshake as soon as a connection opens: 8 bytes giving the
+    message's length (little-endian), then the message (a few hundred bytes). Dask's client
+    allocates whatever length the first 8 bytes give; from another server (an HTTP server's
+    ``HTTP/1.1 4``) that is exabytes ("Unable to allocate 3.01 EiB"), or gigabytes it would
+    really take. A server that sends nothing within the timeout is no Dask server either
+    (an HTTP server waits for a request, then answers what Dask's client would misread).
+
+    Raises:
+        ClusterError: Nothing within ``timeout``, or the first 8 bytes give no length a
+            Dask handshake has.
+    """
+    sock.settimeout(timeout)
+    head = b""
+    with contextlib.suppress(TimeoutError, OSError):
+        while len(head) < 8:
+            chunk = sock.recv(8 - len(head))
+            if not chunk:
+                break
+            head += chunk
+    if not head:
+        raise ClusterError(
+            f"--scheduler {address}: cannot connect (no answer as a Dask scheduler within "
+            f"{timeout:g} s: something accepts connections there but sends nothing)"
+        )
+    length = int.from_bytes(head.ljust(8, b"\0"), "little")
+    if len(head) < 8 or not 0 < length <= MAX_HANDSHAKE_BYTES:
+        raise ClusterError(
+            f"--scheduler {address}: cannot connect (something answers there, but not as a "
+            f"Dask scheduler: its first bytes are no Dask message); is the port "
+            "another server's? Start a scheduler with 'dask scheduler' (docs/cluster.md)"
+        )
 
 
 async def _identity(address: str) -> Any:

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from ..batch.options import add_scheduler_options
-from ..errors import ConfigError
+from ..errors import ConfigError, shown
 from .common import add_debug, add_jobs, jobs_of
 
 
@@ -138,9 +138,12 @@ def _print_result(args: argparse.Namespace, result: Any, written: list[Path]) ->
     from ..fit.report import report_dict
 
     ci = report_dict(result)["uncertainty"]["ci95"]
+    d, p = tuning.test["default"]["mean"], tuning.test["personal"]["mean"]
+    tested = [*result.objective, "distance_error", "time_to_reach", "path_deviation"]
+    width = table_width([*ident.values, *tuning.chosen, *tested])
     for key, value in ident.values.items():
         lo, hi = ci.get(key) or (float("nan"), float("nan"))
-        print(f"  {key:44s} {value:10.4g}   [{lo:.4g}, {hi:.4g}]")
+        print(f"  {shown(key, quoted=False):{width}s} {value:10.4g}   [{lo:.4g}, {hi:.4g}]")
     for f in result.free_runs:
         print(
             f"  free run {f['condition']:4s} mean |q - q_rec| {f['joint_error']:.4g} rad "
@@ -148,12 +151,20 @@ def _print_result(args: argparse.Namespace, result: Any, written: list[Path]) ->
         )
     print("follower" + ("" if tuning.accepted else f" (default kept: {tuning.reason})") + ":")
     for key, value in tuning.chosen.items():
-        print(f"  {key:44s} {value:10.4g}   (default {tuning.default.get(key, float('nan')):.4g})")
-    d, p = tuning.test["default"]["mean"], tuning.test["personal"]["mean"]
+        default = tuning.default.get(key, float("nan"))
+        print(f"  {shown(key, quoted=False):{width}s} {value:10.4g}   (default {default:.4g})")
     print(
         f"held-out test targets ({0 if tuning.test_targets is None else len(tuning.test_targets)}, "
         f"{len(tuning.test['default']['runs'])} noise seeds): default -> personal"
     )
-    for key in [*result.objective, "distance_error", "time_to_reach", "path_deviation"]:
-        print(f"  {key:44s} {d[key]:10.4g} -> {p[key]:.4g}")
+    for key in tested:
+        print(f"  {shown(key, quoted=False):{width}s} {d[key]:10.4g} -> {p[key]:.4g}")
     print("wrote " + ", ".join(str(w) for w in written))
+
+
+def table_width(keys: list[str]) -> int:
+    """The width of the name column of fit's tables (so the numbers line up).
+
+    The longest name as shown (cut at 80 characters), at least 44.
+    """
+    return max([44, *(len(shown(k, quoted=False)) for k in keys)])

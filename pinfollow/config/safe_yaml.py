@@ -329,10 +329,10 @@ def yaml11_surprise(node: ScalarNode) -> str | None:
     text = node.value
     quote = f"or quote it ('{text}') for the text"
     if node.tag == _BOOL_TAG and text in _YAML11_BOOLS:
-        value = text.lower() in ("yes", "on")
+        flag = str(text.lower() in ("yes", "on")).lower()
         return (
-            f"{text} is the boolean {str(value).lower()} in YAML 1.1 but a string in YAML "
-            f"1.2; write {str(value).lower()} for the boolean, {quote}"
+            f"{text} is the boolean {flag} in YAML 1.1 but a string in YAML "
+            f"1.2; write {flag} for the boolean, {quote}"
         )
     if node.tag not in (_INT_TAG, _FLOAT_TAG, _STR_TAG):
         return None
@@ -358,10 +358,10 @@ def yaml11_surprise(node: ScalarNode) -> str | None:
         for part in digits.split(":"):
             seconds = 60 * seconds + float(part)
         value = sign * seconds
-        shown = f"{int(value)}" if node.tag == _INT_TAG else repr(value)
+        number = f"{int(value)}" if node.tag == _INT_TAG else repr(value)
         return (
-            f"{text} is a base-60 number in YAML 1.1 (read as {shown}) but a string in "
-            f"YAML 1.2; write {shown} for that number, {quote}"
+            f"{text} is a base-60 number in YAML 1.1 (read as {number}) but a string in "
+            f"YAML 1.2; write {number} for that number, {quote}"
         )
     if node.tag == _FLOAT_TAG:
         if "_" in text:

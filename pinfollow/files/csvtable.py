@@ -6,7 +6,8 @@ anything â€” a binary file, a text file that is no table, a line of a gigabyte â
 :func:`read_numeric_csv`:
 
 * reads line by line, at most :data:`MAX_LINE_CHARS` characters a line, and refuses a
-  file with NUL bytes or bytes that are not UTF-8 (a binary file);
+  file with NUL bytes or bytes that are not UTF-8 (a binary file); a UTF-8 byte-order
+  mark at the start (spreadsheets' "CSV UTF-8") is not part of the first column's name;
 * converts the rows to a float array chunk by chunk (no list of strings of the whole file);
 * can stop at the first row whose value in one column reaches a limit (a recording needs
   only the samples up to the end of the run);
@@ -27,6 +28,8 @@ from ..errors import PinfollowError
 
 #: Longest line read [characters]; a trajectory row of a large model is a few kilobytes.
 MAX_LINE_CHARS = 1 << 20
+#: The byte-order mark some programs (spreadsheets) write at the start of a UTF-8 file.
+_BOM = "\ufeff"
 #: Rows converted to floats at a time.
 _CHUNK_ROWS = 1 << 14
 
@@ -95,6 +98,8 @@ def read_numeric_csv(
                 raise PinfollowError(
                     f"{path}: not a text file (line {line_no} is not UTF-8), not a CSV {what}"
                 ) from None
+            if line_no == 1 and text.startswith(_BOM):
+                text = text[len(_BOM) :]  # spreadsheets write one ("UTF-8 with BOM")
             if not text.strip():
                 continue
             try:

@@ -29,7 +29,6 @@ The recording's ``config.yaml`` is read for the condition only: its ``leader.par
 from __future__ import annotations
 
 import copy
-import csv
 import math
 import os
 from collections.abc import Mapping, Sequence
@@ -41,7 +40,16 @@ import numpy as np
 import pinocchio as pin
 
 from ..batch.experiment import CONDITIONS
-from ..errors import IncompleteRunError, OutputError, PinfollowError, RecordingError, suggest
+from ..errors import (
+    IncompleteRunError,
+    OutputError,
+    PinfollowError,
+    RecordingError,
+    listing,
+    shown,
+    suggest,
+)
+from ..files.csvtable import read_numeric_csv
 from ..sim import outputs
 
 #: Largest distance between a recorded ``x`` and the config model's forward kinematics [m].
@@ -328,17 +336,15 @@ def _read_table(
     """Times, configurations, recorded task positions (or None) and targets of a trajectory.csv."""
     model = scenario.robot.model
     try:
-        with path.open(newline="") as fh:
-            rows = [r for r in csv.reader(fh) if r]
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
-        raise _error(path, f"cannot be read as CSV ({type(exc).__name__})") from None
-    if len(rows) < 3:
+        header, table = read_numeric_csv(path, what="recording")
+    except PinfollowError as exc:  # a binary file, a huge line, a field not a number, ...
+        raise RecordingError(str(exc)) from None
+    if table.shape[0] < 2:
         raise _error(path, "too short: a recording needs a header and at least two rows")
-    header = [h.strip() for h in rows[0]]
     col = {h: i for i, h in enumerate(header)}
     if len(col) != len(header):
         dup = sorted({h for h in header if header.count(h) > 1})
-        raise _error(path, f"column(s) named twice: {', '.join(dup)}")
+        raise _error(path, f"column(s) named twice: {listing(dup)}")
     if "t" not in col:
         raise _error(path, "missing column 't' (time [s])")
     joints = [str(n) for n in model.names[1:]]
@@ -351,7 +357,7 @@ def _read_table(
         if base not in joints and base not in locked:
             raise _error(
                 path,
-                f"column {h!r}: a joint the config does not have.{suggest(base, joints)} "
+                f"column {shown(h)}: a joint the config does not have.{suggest(base, joints)} "
                 f"The config's joints: {', '.join(joints)}",
             )
     part = scenario.partition
@@ -378,15 +384,7 @@ def _read_table(
     if x_cols is not None:
         wanted += [f"x.{a}" for a in axes]
     idx = [col[w] for w in wanted]
-    data = np.empty((len(rows) - 1, len(idx)))
-    for r, row in enumerate(rows[1:]):
-        if len(row) < len(header):
-            raise _error(path, f"row {r + 2} has {len(row)} values for {len(header)} columns")
-        for c, i in enumerate(idx):
-            try:
-                data[r, c] = float(row[i])
-            except ValueError:
-                raise _error(path, f"row {r + 2}, column {wanted[c]!r}: not a number") from None
+    data = table[:, idx]
     bad = ~np.isfinite(data)
     if bad.any():
         r, c = np.argwhere(bad)[0]

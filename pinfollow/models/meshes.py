@@ -9,13 +9,21 @@ roots*:
 
 * the model's own folder: the nearest of the URDF's folder and its four parents that
   holds a ``package.xml`` (a ROS package, such as example-robot-data's share folder),
-  else the URDF's folder — or its parent when that folder is named ``urdf`` or
-  ``robots`` (``NAME/urdf/robot.urdf`` with ``NAME/meshes/``);
-* for ``package://NAME/...``: the package ``NAME`` found in a search folder, when the
-  URDF itself lies inside it (a package's meshes, found next to its ``urdf/``);
+  else the URDF's folder; when that folder is named ``urdf`` or ``robots``
+  (``NAME/urdf/robot.urdf`` with ``NAME/meshes/``), also the ``meshes`` folder beside
+  it — not the whole parent, which may be any folder the model was unpacked into;
+* for ``package://NAME/...``: the ROS package ``NAME`` (a folder of that name holding a
+  ``package.xml``, itself no symbolic link) found in a search folder, when the URDF
+  itself lies inside it;
 * the folders of ``model.package_dirs`` and of an attachment's ``package_dirs``, and
   those of the ``ROS_PACKAGE_PATH`` environment variable (folders the user named);
 * example-robot-data's folder (``share/example-robot-data``), when it is installed.
+
+The ``NAME`` of ``package://NAME/...`` (and ``model://NAME/...``) must be a package name
+(:func:`check_package_name`): ASCII letters, digits, ``_``, ``-`` and ``.``, not starting
+with a dot. ``..``, an empty name, a separator, a backslash, ``%``-escapes and non-ASCII
+lookalikes of a dot are refused before anything is looked up (Pinocchio would take
+``package://../x`` as the folder above a search folder).
 
 A mesh outside them, or one that is not a regular file (a device, a pipe), is refused
 with a :class:`~pinfollow.errors.ModelError` naming the URDF, the link, the mesh and
@@ -26,35 +34,74 @@ paths Pinocchio resolved (:func:`check_geometry_paths`).
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ..errors import ModelError
+from ..errors import ModelError, shown
 from .urdf_xml import UrdfTree
 
 #: Parents of the URDF's folder searched for a ``package.xml``.
 PACKAGE_LEVELS = 4
 #: Names of a URDF's folder whose parent is the model's folder.
 LAYOUT_FOLDERS = ("urdf", "robots")
+#: The folder beside a :data:`LAYOUT_FOLDERS` folder that holds the model's meshes.
+MESH_FOLDER = "meshes"
 #: Environment variable whose folders (``:``-separated) also hold packages.
 ROS_PACKAGE_PATH = "ROS_PACKAGE_PATH"
+#: URI schemes whose first path part names a package (Pinocchio resolves both alike).
+PACKAGE_SCHEMES = ("package", "model")
+#: A package name: ASCII letters, digits, ``_``, ``-`` and ``.``, not starting with a dot.
+_PACKAGE_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]*")
 
 
-def model_folder(urdf_path: Path) -> Path:
-    """The model's own folder (real path).
+def model_folders(urdf_path: Path) -> list[Path]:
+    """The model's own folders (real paths).
 
     The nearest of the URDF's folder and its :data:`PACKAGE_LEVELS` parents that holds a
-    ``package.xml``; else the URDF's folder, or its parent when that folder is named
-    ``urdf`` or ``robots`` (the ``NAME/urdf/robot.urdf`` + ``NAME/meshes/`` layout).
+    ``package.xml``; else the URDF's folder, and when that folder is named ``urdf`` or
+    ``robots`` also :data:`MESH_FOLDER` beside it (the ``NAME/urdf/robot.urdf`` +
+    ``NAME/meshes/`` layout; the parent itself may be any folder the model was put in).
     """
     folder = Path(os.path.realpath(urdf_path)).parent
     for candidate in [folder, *list(folder.parents)[:PACKAGE_LEVELS]]:
         if (candidate / "package.xml").is_file():
-            return candidate
+            return [candidate]
     if folder.name in LAYOUT_FOLDERS and folder.parent != folder:
-        return folder.parent
-    return folder
+        beside = folder.parent / MESH_FOLDER
+        if beside.is_dir():
+            return [folder, Path(os.path.realpath(beside))]
+    return [folder]
+
+
+def package_name(filename: str) -> str | None:
+    """The package a ``package://NAME/...`` (or ``model://``) mesh name names, else ``None``.
+
+    Leading slashes are skipped, as Pinocchio's concatenation does
+    (``package:///NAME/x`` is ``NAME``).
+    """
+    scheme, sep, rest = filename.partition("://")
+    if not sep or scheme not in PACKAGE_SCHEMES:
+        return None
+    return rest.lstrip("/").split("/", 1)[0]
+
+
+def check_package_name(urdf_path: Path, link: str, filename: str) -> None:
+    """Refuse a ``package://`` mesh whose package is not a name (``..``, empty, a path).
+
+    Raises:
+        ModelError: Naming the URDF, the link, the mesh and the package it names.
+    """
+    name = package_name(filename)
+    if name is None or _PACKAGE_NAME.fullmatch(name):
+        return
+    what = "an empty name" if not name else f"{shown(name)}, which is not a package name"
+    raise ModelError(
+        f"{urdf_path}: link {shown(link)}: mesh {shown(filename)} names as its package "
+        f"{what} (letters, digits, '_', '-' and '.', not starting with '.'): a package is "
+        "a folder found by its name in the package dirs, never a path out of one"
+    )
 
 
 def env_package_dirs() -> list[Path]:
@@ -72,7 +119,7 @@ def mesh_roots(urdf_path: Path, configured: Sequence[Path]) -> list[Path]:
     """
     from .catalog import EXAMPLE_ROBOT_DATA_PACKAGE, example_robot_data_dir
 
-    roots = [model_folder(urdf_path), *configured, *env_package_dirs()]
+    roots = [*model_folders(urdf_path), *configured, *env_package_dirs()]
     try:
         share = example_robot_data_dir().parent.parent / EXAMPLE_ROBOT_DATA_PACKAGE
     except ModelError:
@@ -101,7 +148,7 @@ def resolve_mesh(filename: str, search_dirs: Sequence[Path]) -> tuple[Path | Non
     if sep:
         if scheme == "file":
             return Path(rest), None
-        if scheme not in ("package", "model"):
+        if scheme not in PACKAGE_SCHEMES:
             return None, None
         name = rest.lstrip("/").split("/", 1)[0]
         for d in search_dirs:
@@ -121,6 +168,19 @@ def resolve_mesh(filename: str, search_dirs: Sequence[Path]) -> tuple[Path | Non
 
 def _inside(path: Path, roots: Sequence[Path]) -> bool:
     return any(path == root or root in path.parents for root in roots)
+
+
+def own_package(urdf_path: Path, package: Path) -> Path | None:
+    """The real path of ``package`` when it is the URDF's own ROS package, else ``None``.
+
+    It is when the folder holds a ``package.xml``, is not itself a symbolic link (a link
+    named like a package could lead anywhere, ``/`` included) and the URDF's real path lies
+    inside it.
+    """
+    if package.is_symlink() or not (package / "package.xml").is_file():
+        return None
+    own = Path(os.path.realpath(package))
+    return own if _inside(Path(os.path.realpath(urdf_path)), [own]) else None
 
 
 def check_mesh_path(
@@ -147,19 +207,19 @@ def check_mesh_path(
     real = Path(os.path.realpath(found))
     allowed = list(roots)
     if package is not None:
-        own = Path(os.path.realpath(package))
-        if _inside(Path(os.path.realpath(urdf_path)), [own]):
+        own = own_package(urdf_path, package)
+        if own is not None:
             allowed.append(own)
     if not _inside(real, allowed):
         raise ModelError(
-            f"{urdf_path}: link {link!r}: mesh {filename!r} leads to {real}, outside the "
-            f"model's folders ({', '.join(str(r) for r in allowed)}); meshes are read only "
-            "from there. Add its folder to model.package_dirs if you trust it."
+            f"{urdf_path}: link {shown(link)}: mesh {shown(filename)} leads to {real}, "
+            f"outside the model's folders ({', '.join(str(r) for r in allowed)}); meshes are "
+            "read only from there. Add its folder to model.package_dirs if you trust it."
         )
     if not real.is_file():
         raise ModelError(
-            f"{urdf_path}: link {link!r}: mesh {filename!r} leads to {real}, which is not "
-            "a regular file"
+            f"{urdf_path}: link {shown(link)}: mesh {shown(filename)} leads to {real}, which "
+            "is not a regular file"
         )
 
 
@@ -176,6 +236,7 @@ def check_mesh_files(
     dirs = [*search_dirs, *env_package_dirs()]
     approved: set[Path] = set()
     for mesh in tree.visual_meshes:
+        check_package_name(tree.path, mesh.link, mesh.filename)
         found, package = resolve_mesh(mesh.filename, dirs)
         if found is not None:
             check_mesh_path(tree.path, mesh.link, mesh.filename, found, package, roots)

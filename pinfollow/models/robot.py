@@ -412,7 +412,7 @@ def read_model(path: Path, *, free_flyer: bool = False) -> pin.Model:
     if failure is not None:
         reason = _parser_reason(err[0] if err else "") or str(failure)
         if "root link" in reason:
-            reason += " (every link is some joint's child: the joints form a loop)"
+            reason += " (a URDF is one tree of links with exactly one root link)"
         raise ModelError(f"{path}: Pinocchio cannot read this URDF: {reason}") from failure
     disambiguate_frames(model)
     return model

@@ -22,6 +22,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 from xml.parsers import expat
 
 from ..errors import ModelError
@@ -47,6 +48,7 @@ class UrdfJoint:
         axis: The ``xyz`` text of ``<axis>`` (``None`` when absent).
         velocity: The ``velocity`` text of ``<limit>`` (``None`` when absent).
         line: Line of the ``<joint>`` tag in the file.
+        origin: The ``xyz`` and ``rpy`` texts of ``<origin>`` (``None`` when absent).
     """
 
     name: str
@@ -56,6 +58,7 @@ class UrdfJoint:
     axis: str | None
     velocity: str | None
     line: int
+    origin: tuple[str | None, str | None] | None = None
 
 
 @dataclass(frozen=True)
@@ -121,7 +124,7 @@ def read_urdf_tree(path: str | os.PathLike[str]) -> UrdfTree:
     parser.SetParamEntityParsing(expat.XML_PARAM_ENTITY_PARSING_NEVER)
     stack: list[str] = []
     count = 0
-    joint: dict[str, str | int | None] | None = None
+    joint: dict[str, Any] | None = None
     link: str | None = None
     in_visual = False
 
@@ -156,6 +159,7 @@ def read_urdf_tree(path: str | os.PathLike[str]) -> UrdfTree:
                 "axis": None,
                 "velocity": None,
                 "line": line,
+                "origin": None,
             }
         elif depth == 2 and joint is not None:
             if tag == "parent":
@@ -166,6 +170,8 @@ def read_urdf_tree(path: str | os.PathLike[str]) -> UrdfTree:
                 joint["axis"] = attrs.get("xyz", "1 0 0")
             elif tag == "limit":
                 joint["velocity"] = attrs.get("velocity")
+            elif tag == "origin":
+                joint["origin"] = (attrs.get("xyz"), attrs.get("rpy"))
         elif depth == 2 and link is not None and tag == "visual":
             in_visual = True
         elif in_visual and link is not None and tag == "mesh" and "filename" in attrs:
@@ -176,7 +182,7 @@ def read_urdf_tree(path: str | os.PathLike[str]) -> UrdfTree:
         stack.pop()
         depth = len(stack)
         if depth == 1 and tag == "joint" and joint is not None:
-            tree.joints.append(UrdfJoint(**joint))  # type: ignore[arg-type]
+            tree.joints.append(UrdfJoint(**joint))
             joint = None
         elif depth == 1 and tag == "link":
             link = None

@@ -335,3 +335,30 @@ def test_a_second_study_with_same_named_modules_runs_its_own_code(tmp_path):
         s = pf.load_config(write_case(folder, {"type": "study_follower:Signed"}))
         made.append(float(s.follower.step(s.q0, None, s.dt)[0]))
     assert made == [1.0, -1.0]
+
+
+def test_check_names_the_plug_in_modules_it_imported(tmp_path):
+    """Importing a plug-in runs its top-level code, in ``check`` too (that is what an
+    import is); ``check`` says so, naming the module and the helper it imported."""
+    (tmp_path / "noisy_helper.py").write_text(
+        "from pathlib import Path\n\nPath(__file__).with_name('ran.txt').write_text('ran')\n"
+    )
+    (tmp_path / "noisy_follower.py").write_text(
+        "import numpy as np\n"
+        "import noisy_helper\n"
+        "import pinfollow as pf\n\n\n"
+        "class Quiet(pf.Follower):\n"
+        "    def step(self, q, xdot, dt):\n"
+        "        return np.zeros(self.partition.n_follower)\n"
+    )
+    cfg = write_case(tmp_path, {"type": "noisy_follower:Quiet"})
+    done = pinfollow_cli("check", str(cfg))
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "ran.txt").read_text() == "ran"  # the module's code ran
+    line = next(x for x in done.stdout.splitlines() if x.startswith("  plug-ins"))
+    assert f"noisy_follower ({tmp_path.resolve() / 'noisy_follower.py'})" in line
+    assert f"noisy_helper ({tmp_path.resolve() / 'noisy_helper.py'})" in line
+    assert line.endswith("their top-level code ran")
+    # a config of built-in types only imports no user's module: no such line
+    plain = pinfollow_cli("check", str(CONFIGS / "paper_3link.yaml"))
+    assert plain.returncode == 0 and "plug-ins" not in plain.stdout

@@ -10,6 +10,7 @@ command run locally with ``--jobs 2``.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import os
@@ -26,6 +27,7 @@ import yaml
 from cluster_helpers import Cluster, can_hide_folders, start_cluster
 from conftest import CONFIGS, REPO, URDF
 
+import pinfollow as pf
 from pinfollow.batch.experiment import run_experiment
 from pinfollow.batch.sweep import run_sweep
 from pinfollow.cli import main
@@ -219,6 +221,69 @@ def test_an_unreachable_scheduler_is_exit_2_without_a_hang(tmp_path, capsys):
     assert f"--scheduler {address}: cannot connect (no answer" in res.stderr
     assert "Traceback" not in res.stderr
     assert not (tmp_path / "o").exists()  # nothing was written
+
+
+def _serve_once(listener: socket.socket, answer: bytes, *, wait_for_request: bool) -> None:
+    """Accept connections and answer each with ``answer`` (after the client's first bytes)."""
+    while True:
+        try:
+            conn, _ = listener.accept()
+        except OSError:
+            return
+        with conn:
+            if wait_for_request:
+                conn.settimeout(5)
+                with contextlib.suppress(OSError):
+                    conn.recv(65536)
+            with contextlib.suppress(OSError):
+                conn.sendall(answer)
+
+
+@pytest.mark.parametrize(
+    ("answer", "wait_for_request", "says"),
+    [
+        (b"HTTP/1.1 400 Bad Request\r\n\r\n", False, "its first bytes are no Dask message"),
+        (b"\xff" * 8 + b"junk", False, "its first bytes are no Dask message"),
+        ((2**31).to_bytes(8, "little"), False, "its first bytes are no Dask message"),  # 2 GB
+        (b"HTTP/1.1 400 Bad Request\r\n\r\n", True, "sends nothing"),  # an HTTP server
+    ],
+    ids=["garbage first", "a length of 2^64-1", "a length of 2 GB", "an HTTP server"],
+)
+def test_a_server_that_is_not_dask_is_named_not_an_exabyte_allocation(
+    answer, wait_for_request, says
+):
+    """Dask's client takes the first 8 bytes it reads as a length and allocates it: from an
+    HTTP server that was "Unable to allocate 3.01 EiB". The first bytes are read first."""
+    import threading
+
+    from pinfollow.batch.cluster import check_reachable
+
+    with socket.socket() as listener:
+        listener.bind(("127.0.0.1", 0))
+        listener.listen(8)
+        address = f"tcp://127.0.0.1:{listener.getsockname()[1]}"
+        server = threading.Thread(
+            target=_serve_once,
+            args=(listener, answer),
+            kwargs={"wait_for_request": wait_for_request},
+        )
+        server.start()
+        try:
+            with pytest.raises(pf.ClusterError) as info:
+                check_reachable(address, timeout=1.0)
+        finally:
+            listener.shutdown(socket.SHUT_RDWR)
+            listener.close()
+            server.join(10)
+    message = str(info.value)
+    assert message.startswith(f"--scheduler {address}: cannot connect (") and says in message
+    assert "allocate" not in message and "EiB" not in message
+
+
+def test_a_real_scheduler_passes_the_first_bytes_check(cluster):
+    from pinfollow.batch.cluster import check_reachable
+
+    check_reachable(cluster.address, timeout=30.0)  # no error
 
 
 def test_without_dask_the_scheduler_option_is_exit_2(tmp_path, monkeypatch, capsys):

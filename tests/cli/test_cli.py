@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -182,3 +183,58 @@ def test_cli_warns_but_runs(tmp_path, capsys, setting, match):
 def test_cli_debug_after_the_command(capsys):
     code, _, err = run_cli(capsys, "check", str(PAPER_1D), "--debug", "--set", "follower.alpha=-1")
     assert code == 2 and "Traceback" in err
+
+
+def test_check_reports_every_error_it_can_find_in_one_pass(tmp_path, capsys):
+    text = PAPER_3LINK.read_text().replace("../urdf/", str(REPO / "urdf") + "/")
+    text = text.replace("  alpha: 10.0", "  alpha: -3\n  alpah: 2").replace("dt: 0.01", "dt: -1")
+    path = tmp_path / "c.yaml"
+    path.write_text(text.replace("weights: {hip: 1.0,", "weights: {hip: -1.0,"))
+    assert cli.main(["check", str(path)]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err == [
+        f"error: {path}: follower.alpah: unknown key. Did you mean 'alpha' or 'module_path'? "
+        "Keys of follower: type, weights, module_path, alpha, initial_estimate, synergy",
+        f"error: {path}: weights.hip: expected a number >= 0, got -1.0",
+        f"error: {path}: simulation.dt: expected a positive number, got -1",  # required
+        f"error: {path}: follower.alpha: expected a positive number, got -3",
+        f"error: {path}: 4 errors (each found with the keys of the errors before it left out, "
+        "or a required number set to the default config's)",
+    ]
+    # one error: the one line it always was; a required name stops the pass
+    assert cli.main(["check", str(PAPER_3LINK), "--set", "task.frame=hnd"]) == 2
+    assert capsys.readouterr().err.count("error:") == 1
+    both = ["check", str(path), "--set", "task.frame=hnd"]
+    assert cli.main(both) == 2
+    err = capsys.readouterr().err
+    assert err.count("error:") == 2 + 1 and "task.frame: unknown frame" in err  # alpah, frame
+
+
+@pytest.mark.parametrize(("alpha", "warns"), [(100, True), (1e6, True), (99.9, False)])
+def test_check_warns_when_alpha_is_at_or_above_one_over_dt(capsys, alpha, warns):
+    assert cli.main(["check", str(PAPER_3LINK), "--set", f"follower.alpha={alpha}"]) == 0
+    err = capsys.readouterr().err
+    says = "is at or above 1/dt = 100 /s: the estimate's step α·dt is capped at 1"
+    assert (says in err) is warns
+
+
+def test_the_fit_table_keeps_its_columns_with_long_joint_names():
+    from pinfollow.cli.fit import table_width
+
+    keys = ["follower.alpha", "posture.gains." + "j" * 60, "leader.delay"]
+    width = table_width(keys)
+    rows = [f"  {k:{width}s} {1.5:10.4g}" for k in keys]
+    assert len({len(r) for r in rows}) == 1 and width == len(keys[1])
+    assert table_width(["a"]) == 44  # short names: the column as before
+    assert table_width(["x" * 100_000]) == len("x" * 80 + "... (100,000 characters)")  # cut
+
+
+@pytest.mark.parametrize(
+    "setting",
+    ["partition.follower=[{name}]", "task.frame={name}", "{name}=1", "follower.{name}=1"],
+)
+def test_a_100_kB_name_is_cut_in_check_s_message(capsys, setting):
+    name = "j" * 100_000
+    assert cli.main(["check", str(PAPER_3LINK), "--set", setting.format(name=name)]) == 2
+    err = capsys.readouterr().err
+    assert len(err) < 1000 and re.search(r"\.\.\.'? \(100,00\d characters\)", err), err

@@ -299,7 +299,21 @@ URDF_CASES = [
         '<robot name="r"><link name="a"/><link name="b"/>'
         + JOINT.format(child="zz")
         + '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>',
-        ["child link [zz]"],
+        ["joint 'j' (line 1) names the child link 'zz', which the URDF does not declare"],
+    ),
+    (
+        "an isolated link (two roots)",
+        '<robot name="r"><link name="a"/><link name="b"/><link name="c"/>'
+        + JOINT.format(child="b")
+        + '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>',
+        ["2 root links (a, c)", "c is in no joint at all"],
+    ),
+    (
+        "a joint 1e300 m from its parent",
+        '<robot name="r"><link name="a"/><link name="b"/>'
+        + JOINT.format(child="b").replace("<parent", '<origin xyz="1e300 0 0"/><parent')
+        + '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>',
+        ["joint 'j' (line 1) lies 1e+300 m from its parent link", "beyond 1000 m"],
     ),
 ]
 
@@ -364,6 +378,23 @@ MESH_CASES = [
     (
         "package:// climbing out",
         "package://../../outside/secret.obj",
+        ["names as its package '..', which is not a package name"],
+    ),
+    (
+        "package:// named '..' from beside the URDF",
+        "package://../outside/secret.obj",
+        ["names as its package '..', which is not a package name"],
+    ),
+    ("package:/// with an empty name", "package:///../x.obj", ["'..', which is not a package"]),
+    ("package:// with no name", "package:///", ["names as its package an empty name"]),
+    ("model:// climbing out", "model://../outside/secret.obj", ["'..', which is not a package"]),
+    ("package:// of a dot", "package://./meshes/m.obj", ["'.', which is not a package name"]),
+    ("a backslash", "package://pkg\\..\\x/m.obj", ["which is not a package name"]),
+    ("%-escaped dots", "package://%2e%2e/outside/secret.obj", ["'%2e%2e', which is not a"]),
+    ("a lookalike dot", "package://\u2024\u2024/x.obj", ["which is not a package name"]),
+    (
+        "a package name, then up out of it",
+        "package://pkg/../outside/secret.obj",
         ["outside the model's folders"],
     ),
     ("relative path climbing out", "../../outside/secret.obj", ["outside the model's folders"]),

@@ -163,6 +163,12 @@ def test_minimal_lab_recording_reads_like_a_run_folder(fit_dir: Path, tmp_path: 
     assert a.condition == b.condition == "HC"
     for field in ("y", "x", "x_d", "J", "offset", "lower", "upper"):
         np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+    # saved by a spreadsheet as "CSV UTF-8" (a byte-order mark first, CRLF line ends)
+    text = (lab / "trajectory.csv").read_text().replace("\r\n", "\n")
+    (lab / "trajectory.csv").write_bytes(b"\xef\xbb\xbf" + text.replace("\n", "\r\n").encode())
+    c = policy_data(read_run_folder(lab, cfg, str(fit_dir)), str(fit_dir))
+    for field in ("y", "x", "x_d", "J", "offset", "lower", "upper"):
+        np.testing.assert_array_equal(getattr(c, field), getattr(b, field))
 
 
 def test_fit_cli_writes_a_runnable_personal_config(fit_dir: Path, tmp_path: Path, capsys) -> None:
@@ -286,6 +292,21 @@ def _moved_x(rows):  # noqa: ANN001, ANN202
     return rows
 
 
+def _huge_line(rows):  # noqa: ANN001, ANN202
+    rows[2][-1] = "0" * 2_000_000  # a 2 MB line
+    return rows
+
+
+def _huge_field(rows):  # noqa: ANN001, ANN202
+    rows[1][-1] = "1" * 200_000  # inside the line bound, beyond the csv module's field bound
+    return rows
+
+
+def _letters(rows):  # noqa: ANN001, ANN202
+    rows[4][0] = "t=0.03"
+    return rows
+
+
 @pytest.mark.parametrize(
     ("edit", "message"),
     [
@@ -296,6 +317,9 @@ def _moved_x(rows):  # noqa: ANN001, ANN202
         (_half_dt, "time step is 0.01 s, the config's simulation.dt is 0.02 s"),
         (_moved_x, "a recording of another model"),
         (lambda r: _drop(r, "xd.z"), "missing column(s) xd.z"),
+        (_huge_line, "line 3 is longer than 1048576 characters; not a recording written as CSV"),
+        (_huge_field, "line 2 is not a CSV line"),
+        (_letters, "line 5, column 1: not a number"),
     ],
 )
 def test_bad_trajectory_exits_2(fit_dir: Path, tmp_path: Path, capsys, edit, message) -> None:  # noqa: ANN001

@@ -83,7 +83,10 @@ def test_the_bound_is_sound_no_configuration_reaches_beyond_it(scenarios, name, 
 def test_check_reports_a_target_out_of_reach(capsys):
     assert main(["check", str(PAPER_3LINK), "--set", "task.targets=[[0.5, 0.5], [10, 10]]"]) == 0
     out, err = capsys.readouterr()
-    assert "reach      frame 'hand' within 1.15 m of joint 'hip'; targets out of reach: 1" in out
+    assert (
+        "reach      frame 'hand' within 1.15 m of joint 'hip'; "
+        "targets out of reach: target 1 of 2 (task.targets[1])" in out
+    )
     says = "task.targets[1] = [10, 10] is out of reach: 14.14 m from the hip joint"
     assert f"warning: {PAPER_3LINK}: {says}" in err
 

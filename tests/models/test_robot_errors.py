@@ -168,3 +168,81 @@ def test_cli_check_explains_a_bad_urdf(tmp_path) -> None:
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert f"{config}: model.urdf: {urdf}: joint 'j1' (revolute) has a zero axis" in proc.stderr
+
+
+@pytest.mark.parametrize(
+    ("extra", "says"),
+    [
+        (
+            '<link name="lonely"/>',
+            "2 root links (a, lonely), links that are no joint's child; lonely is in no joint",
+        ),
+        (
+            '<link name="x"/><link name="y"/>'
+            '<joint name="k" type="fixed"><parent link="x"/><child link="y"/></joint>',
+            "2 root links (a, x), links that are no joint's child. A URDF is one tree",
+        ),
+    ],
+    ids=["an isolated link", "a second tree"],
+)
+def test_two_roots_are_named_not_called_a_loop(tmp_path, extra: str, says: str) -> None:
+    path = _write(tmp_path, "roots", extra=extra)
+    with pytest.raises(ModelError) as info:
+        load_robot(path)
+    assert says in str(info.value) and "loop" not in str(info.value)
+
+
+def test_a_joint_naming_an_undeclared_link_is_named(tmp_path) -> None:
+    path = _write(tmp_path, "undeclared", c_link="")  # j2's child 'c' is declared nowhere
+    with pytest.raises(ModelError) as info:
+        load_robot(path)
+    message = str(info.value)
+    assert (
+        "joint 'j2' (line 9) names the child link 'c', which the URDF does not declare" in message
+    )
+    assert "loop" not in message
+
+
+@pytest.mark.parametrize(
+    ("origin", "says"),
+    [
+        ('xyz="1e300 0 0"', "lies 1e+300 m from its parent link"),
+        ('xyz="0 0 1001"', "lies 1e+03 m from its parent link"),
+        ('xyz="0 nan 0"', "origin xyz='0 nan 0' is not finite"),
+        ('xyz="0 0 0" rpy="inf 0 0"', "origin rpy='inf 0 0' is not finite"),
+        ('xyz="0 0"', "origin xyz='0 0' is not 3 numbers"),
+    ],
+)
+def test_a_joint_origin_out_of_any_robot_is_refused(tmp_path, origin: str, says: str) -> None:
+    text = (
+        _write(tmp_path, "ok")
+        .read_text()
+        .replace('<parent link="b"/>', f'<origin {origin}/><parent link="b"/>')
+    )
+    path = tmp_path / "far.urdf"
+    path.write_text(text)
+    with pytest.raises(ModelError, match="far.urdf: joint 'j2' ") as info:
+        load_robot(path)
+    assert says in str(info.value)
+
+
+def test_a_joint_at_a_kilometre_is_still_read(tmp_path) -> None:
+    text = (
+        _write(tmp_path, "ok")
+        .read_text()
+        .replace('<parent link="b"/>', '<origin xyz="1000 -1e3 0.5"/><parent link="b"/>')
+    )
+    path = tmp_path / "km.urdf"
+    path.write_text(text)
+    assert load_robot(path).model.jointPlacements[2].translation[0] == 1000.0
+
+
+def test_a_100_kB_joint_name_is_cut_in_messages(tmp_path) -> None:
+    name = "j" * 100_000
+    path = _write(tmp_path, "long", j1_type="revolute", axis="0 0 0")
+    path.write_text(path.read_text().replace('name="j1"', f'name="{name}"'))
+    with pytest.raises(ModelError) as info:
+        load_robot(path)
+    message = str(info.value)
+    assert len(message) < 1000
+    assert f"joint '{'j' * 80}...' (100,000 characters) (revolute) has a zero axis" in message

@@ -123,7 +123,92 @@ def test_a_run_works_but_its_html_export_refuses_the_escaping_mesh(tmp_path, cap
     capsys.readouterr()
     assert main(["view", str(out), "--html", str(page)]) == 2
     err = capsys.readouterr().err
-    assert "link 'trunk': mesh 'package://../../outside/secret.obj' leads to" in err
+    assert (
+        "link 'trunk': mesh 'package://../../outside/secret.obj' names as its package '..', "
+        "which is not a package name"
+    ) in err
+    assert not page.exists() and SECRET not in err
+
+
+def issue_layout(tmp_path: Path, filename: str) -> Path:
+    """``robot/arm.urdf`` (the sagittal arm, its trunk showing ``filename``) and
+    ``private/key.obj`` beside ``robot/``: the layout of issue 19 item 10."""
+    (tmp_path / "private").mkdir()
+    (tmp_path / "private/key.obj").write_text(f"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n# {SECRET}\n")
+    (tmp_path / "robot").mkdir()
+    text = ARM_URDF.read_text().replace(
+        '<geometry><cylinder radius="0.05" length="0.6"/></geometry>',
+        f'<geometry><mesh filename="{filename}"/></geometry>',
+        1,
+    )
+    path = tmp_path / "robot/arm.urdf"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize(
+    "filename",
+    ["package://../private/key.obj", "package:///../private/key.obj", "model://../private/key.obj"],
+)
+def test_a_package_named_dot_dot_is_no_package(tmp_path, filename):
+    path = issue_layout(tmp_path, filename)
+    pf.load_robot(path)  # the kinematics read no mesh
+    with pytest.raises(pf.ModelError) as info:
+        pf.load_robot(path, with_visuals=True)
+    message = str(info.value)
+    assert f"{path}: link 'trunk': mesh {filename!r} names as its package '..'" in message
+    assert SECRET not in message
+
+
+def test_a_symbolic_link_named_like_a_package_is_no_package(tmp_path):
+    """``robot/evil -> ..`` with a ``package.xml`` there: the URDF lies inside the folder it
+    leads to, yet a link is not the URDF's own package (it could lead anywhere)."""
+    path = issue_layout(tmp_path, "package://evil/private/key.obj")
+    (tmp_path / "robot/package.xml").write_text("<package/>")
+    (tmp_path / "package.xml").write_text("<package/>")
+    (tmp_path / "robot/evil").symlink_to("..")
+    with pytest.raises(pf.ModelError, match="leads to .*private/key.obj, outside the model's"):
+        pf.load_robot(path, with_visuals=True)
+    (tmp_path / "robot/evil").unlink()  # the real folder is the package above: allowed
+    path.write_text(path.read_text().replace("package://evil/", f"package://{tmp_path.name}/"))
+    robot = pf.load_robot(path, with_visuals=True)
+    meshes = [g.meshPath for g in robot.visual_model.geometryObjects]
+    assert any(m.endswith("private/key.obj") for m in meshes)
+
+
+def test_the_folder_the_model_was_unpacked_into_is_not_its_package(tmp_path):
+    """``downloads/urdf/arm.urdf`` may read ``downloads/meshes/``, not ``downloads/private/``."""
+    folder = tmp_path / "downloads"
+    folder.mkdir()
+    path = issue_layout(folder, "../private/key.obj")
+    (folder / "robot").rename(folder / "urdf")
+    path = folder / "urdf/arm.urdf"
+    with pytest.raises(pf.ModelError, match="outside the model's folders"):
+        pf.load_robot(path, with_visuals=True)
+    with pytest.raises(pf.ModelError, match="outside the model's folders"):  # as a package too
+        text = path.read_text().replace("../private/key.obj", "package://downloads/private/key.obj")
+        path.write_text(text)
+        pf.load_robot(path, with_visuals=True)
+    (folder / "meshes").mkdir()
+    (folder / "meshes/key.obj").write_text((folder / "private/key.obj").read_text())
+    path.write_text(path.read_text().replace("package://downloads/private/", "../meshes/"))
+    robot = pf.load_robot(path, with_visuals=True)
+    meshes = [Path(g.meshPath).resolve() for g in robot.visual_model.geometryObjects]
+    assert folder / "meshes/key.obj" in meshes
+
+
+def test_the_html_export_of_the_issue_layout_embeds_no_private_file(tmp_path, capsys):
+    pytest.importorskip("meshcat")
+    urdf = issue_layout(tmp_path, "package://../private/key.obj")
+    config = tmp_path / "robot/c.yaml"
+    config.write_text(PAPER_3LINK.read_text().replace("../urdf/sagittal_arm.urdf", str(urdf)))
+    out, page = tmp_path / "run", tmp_path / "page.html"
+    argv = ["run", str(config), "--out", str(out), "--no-plot", "--set", "simulation.duration=0.1"]
+    assert main(argv) == 0
+    capsys.readouterr()
+    assert main(["view", str(out), "--html", str(page)]) == 2
+    err = capsys.readouterr().err
+    assert "names as its package '..', which is not a package name" in err
     assert not page.exists() and SECRET not in err
 
 

@@ -12,10 +12,11 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-import yourdfpy
 
-import pinfollow as pf
-from pinfollow.models.robot import BUNDLED_URDF_DIR, Robot, load_robot
+yourdfpy = pytest.importorskip("yourdfpy", reason="the independent FK check needs yourdfpy")
+
+import pinfollow as pf  # noqa: E402
+from pinfollow.models.robot import BUNDLED_URDF_DIR, Robot, load_robot  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIGS = ROOT / "configs"
