@@ -25,6 +25,10 @@ with a dot. ``..``, an empty name, a separator, a backslash, ``%``-escapes and n
 lookalikes of a dot are refused before anything is looked up (Pinocchio would take
 ``package://../x`` as the folder above a search folder).
 
+A Collada mesh (``.dae``) names texture images that Pinocchio's viewer embeds in the page
+from wherever they lead (:func:`texture_names`): each must resolve inside the same folders
+as the mesh and be a regular file.
+
 A mesh outside them, or one that is not a regular file (a device, a pipe), is refused
 with a :class:`~pinfollow.errors.ModelError` naming the URDF, the link, the mesh and
 where it led, before Pinocchio opens it (:func:`check_mesh_files`) and again on the
@@ -38,6 +42,7 @@ import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
+from xml.parsers import expat
 
 from ..errors import ModelError, shown
 from .urdf_xml import UrdfTree
@@ -50,6 +55,8 @@ LAYOUT_FOLDERS = ("urdf", "robots")
 MESH_FOLDER = "meshes"
 #: Environment variable whose folders (``:``-separated) also hold packages.
 ROS_PACKAGE_PATH = "ROS_PACKAGE_PATH"
+#: Mesh formats whose files name other files the viewer embeds (Collada's textures).
+TEXTURED_SUFFIXES = (".dae",)
 #: URI schemes whose first path part names a package (Pinocchio resolves both alike).
 PACKAGE_SCHEMES = ("package", "model")
 #: A package name: ASCII letters, digits, ``_``, ``-`` and ``.``, not starting with a dot.
@@ -220,6 +227,90 @@ def check_mesh_path(
         raise ModelError(
             f"{urdf_path}: link {shown(link)}: mesh {shown(filename)} leads to {real}, which "
             "is not a regular file"
+        )
+    if real.suffix.lower() in TEXTURED_SUFFIXES:
+        where = f"{urdf_path}: link {shown(link)}: mesh {shown(filename)}"
+        for name in texture_names(real, where):
+            _check_texture(where, real.parent, name, allowed)
+
+
+def texture_names(dae: Path, where: str) -> list[str]:
+    """The texture files a Collada mesh names, as written (``init_from`` in ``library_images``).
+
+    Pinocchio's viewer embeds each in the page (base64), from wherever the name leads:
+    relative to the ``.dae``'s folder, or absolute. Read with expat, expanding nothing.
+
+    Raises:
+        ModelError: The file is not well-formed XML or has a document type declaration.
+    """
+    names: list[str] = []
+    stack: list[str] = []
+    text: list[str] | None = None
+
+    def local(tag: str) -> str:
+        return tag.rsplit(":", 1)[-1]
+
+    def start(tag: str, _attrs: dict[str, str]) -> None:
+        nonlocal text
+        stack.append(local(tag))
+        if stack[-1] == "init_from" and "library_images" in stack:
+            text = []
+
+    def end(tag: str) -> None:
+        nonlocal text
+        if stack.pop() == "init_from" and text is not None:
+            if "".join(text):
+                names.append("".join(text))
+            text = None
+
+    def chars(data: str) -> None:
+        if text is not None:
+            text.append(data)
+
+    def refuse(*_: object) -> None:
+        raise _RefusedMesh("has a document type declaration; entities are never expanded")
+
+    parser = expat.ParserCreate()
+    parser.SetParamEntityParsing(expat.XML_PARAM_ENTITY_PARSING_NEVER)
+    parser.StartDoctypeDeclHandler = refuse
+    parser.StartElementHandler = start
+    parser.EndElementHandler = end
+    parser.CharacterDataHandler = chars
+    try:
+        with dae.open("rb") as fh:
+            while chunk := fh.read(1 << 16):
+                parser.Parse(chunk, False)
+            parser.Parse(b"", True)
+    except _RefusedMesh as exc:
+        raise ModelError(f"{where} leads to {dae}, which {exc}") from None
+    except expat.ExpatError as exc:
+        raise ModelError(
+            f"{where} leads to {dae}, which is not well-formed XML: "
+            f"{expat.ErrorString(exc.code)} (line {exc.lineno})"
+        ) from None
+    return names
+
+
+class _RefusedMesh(Exception):
+    """Raised inside an expat handler to stop reading a mesh file."""
+
+
+def _check_texture(where: str, folder: Path, name: str, allowed: Sequence[Path]) -> None:
+    """A texture a mesh names must lie inside ``allowed`` and be a regular file."""
+    path = Path(name)
+    if not path.is_absolute():
+        path = folder / path
+    if not os.path.lexists(path):
+        return  # missing: the viewer reports it, and embeds nothing
+    real = Path(os.path.realpath(path))
+    if not _inside(real, allowed):
+        raise ModelError(
+            f"{where}: texture {shown(name)} leads to {real}, outside the model's folders "
+            f"({', '.join(str(r) for r in allowed)}); textures are read only from there"
+        )
+    if not real.is_file():
+        raise ModelError(
+            f"{where}: texture {shown(name)} leads to {real}, which is not a regular file"
         )
 
 

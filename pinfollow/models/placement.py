@@ -14,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ConfigError
+from .urdf_check import MAX_OFFSET_M
 
 _PLACEMENT_KEYS = ("xyz", "rpy")
 
@@ -41,7 +42,8 @@ def parse_placement(value: Any, key: str = "placement") -> pin.SE3:
         The placement as a Pinocchio ``SE3``.
 
     Raises:
-        ConfigError: When ``value`` is not such a mapping.
+        ConfigError: When ``value`` is not such a mapping, or ``xyz`` lies beyond
+            :data:`~pinfollow.models.urdf_check.MAX_OFFSET_M` (as a URDF's joint origins).
     """
     if value is None:
         return pin.SE3.Identity()
@@ -55,6 +57,12 @@ def parse_placement(value: Any, key: str = "placement") -> pin.SE3:
             f"unknown key(s) {', '.join(map(str, unknown))}; a placement has xyz and rpy", key=key
         )
     xyz = _triple(value["xyz"], f"{key}.xyz") if "xyz" in value else np.zeros(3)
+    if float(np.max(np.abs(xyz))) > MAX_OFFSET_M:
+        raise ConfigError(
+            f"expected offsets within {MAX_OFFSET_M:g} m, got {value['xyz']!r}: every position "
+            "computed from it would overflow or lose all its digits",
+            key=f"{key}.xyz",
+        )
     rpy = _triple(value["rpy"], f"{key}.rpy") if "rpy" in value else np.zeros(3)
     return pin.SE3(pin.rpy.rpyToMatrix(rpy), xyz)
 

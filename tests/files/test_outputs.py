@@ -155,6 +155,7 @@ GARBAGE_SAYS = {
 def test_view_of_a_garbage_trajectory(case, run_copy, capsys):
     run_dir = run_copy
     (run_dir / "trajectory.csv").write_bytes(GARBAGE[case])
+    pytest.importorskip("meshcat", reason="pinfollow view needs the viz extra (meshcat)")
     assert main(["view", str(run_dir), "--html", str(run_dir / "page.html")]) == 2
     err = capsys.readouterr().err
     assert f"{run_dir / 'trajectory.csv'}: {GARBAGE_SAYS[case]}" in err

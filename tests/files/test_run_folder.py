@@ -116,6 +116,7 @@ def test_a_failing_run_is_one_run_marked_and_view_refuses_it(tmp_path, make_run_
     assert (out / "config.yaml").read_text() != old_config
     assert "max_task_speed: 0.01" in (out / "config.yaml").read_text()
     capsys.readouterr()
+    pytest.importorskip("meshcat", reason="pinfollow view needs the viz extra (meshcat)")
     html = tmp_path / "page.html"
     assert main(["view", str(out), "--html", str(html)]) == 2
     err = capsys.readouterr().err
@@ -161,6 +162,7 @@ def test_sigkill_mid_run_leaves_the_old_run_and_a_folder_view_refuses(tmp_path, 
     check_complete(out)
     stale = staging[0]
     assert "being written by process" in incomplete_reason(stale)
+    pytest.importorskip("meshcat", reason="pinfollow view needs the viz extra (meshcat)")
     done = subprocess.run(
         [sys.executable, "-m", "pinfollow", "view", str(stale), "--html", str(tmp_path / "x.html")],
         cwd=REPO, capture_output=True, text=True, timeout=120,

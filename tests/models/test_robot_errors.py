@@ -246,3 +246,16 @@ def test_a_100_kB_joint_name_is_cut_in_messages(tmp_path) -> None:
     message = str(info.value)
     assert len(message) < 1000
     assert f"joint '{'j' * 80}...' (100,000 characters) (revolute) has a zero axis" in message
+
+
+@pytest.mark.parametrize("xyz", [[1e300, 0, 0], [0, -1001, 0]])
+def test_a_base_placement_beyond_a_kilometre_is_refused(xyz) -> None:
+    import pinfollow as pf
+
+    config = ROOT / "configs" / "paper_3link.yaml"
+    with pytest.raises(
+        pf.ConfigError, match=r"model.base_placement.xyz: expected offsets within 1000 m"
+    ):
+        pf.load_config(config, {"model.base_placement": {"xyz": xyz}})
+    s = pf.load_config(config, {"model.base_placement": {"xyz": [0, 0, 1000]}})
+    assert s.config["model"]["base_placement"]["xyz"] == [0.0, 0.0, 1000.0]

@@ -263,3 +263,47 @@ def test_the_cli_shows_the_zero_velocity_warning(tmp_path):
     )  # fmt: skip
     assert done.returncode == 0
     assert "warning: joint 'hip': the URDF gives velocity=\"0\"" in done.stderr
+
+
+def textured_mesh(tmp_path: Path, texture: str) -> Path:
+    """``pkg/urdf/r.urdf`` showing ``package://pkg/meshes/t.dae``: example-robot-data's
+    ANYmal battery (a Collada file with one texture), its texture named ``texture``."""
+    from pinfollow.models.catalog import example_robot_data_dir
+
+    try:
+        robots = example_robot_data_dir()
+    except pf.ModelError as exc:
+        pytest.skip(str(exc))
+    dae = robots / "anymal_c_simple_description/meshes/battery.dae"
+    path = mesh_model(tmp_path, "package://pkg/meshes/t.dae")
+    text = dae.read_text()
+    assert "<init_from>battery.jpg</init_from>" in text
+    (tmp_path / "pkg/meshes/t.dae").write_text(
+        text.replace("<init_from>battery.jpg</init_from>", f"<init_from>{texture}</init_from>")
+    )
+    (tmp_path / "pkg/meshes/t.jpg").write_bytes((dae.parent / "battery.jpg").read_bytes())
+    (tmp_path / "outside/secret.jpg").write_bytes(SECRET.encode())
+    return path
+
+
+@pytest.mark.parametrize(
+    "texture",
+    ["../../outside/secret.jpg", "{tmp}/outside/secret.jpg", "link.obj", "fifo.obj"],
+    ids=["climbing out", "absolute", "a symbolic link out", "a pipe"],
+)
+def test_a_collada_texture_outside_the_model_is_refused(tmp_path, texture):
+    """Pinocchio's viewer embeds a ``.dae``'s textures (``library_images``) in the page as
+    base64, from any path the file names: they are checked as the meshes are."""
+    path = textured_mesh(tmp_path, texture.format(tmp=tmp_path))
+    with pytest.raises(pf.ModelError) as info:
+        pf.load_robot(path, with_visuals=True)
+    message = str(info.value)
+    assert f"{path}: link 'a': mesh 'package://pkg/meshes/t.dae': texture " in message
+    assert "outside the model's folders" in message or "not a regular file" in message
+    assert SECRET not in message
+
+
+def test_a_collada_texture_inside_the_model_loads(tmp_path):
+    path = textured_mesh(tmp_path, "t.jpg")
+    robot = pf.load_robot(path, with_visuals=True)
+    assert robot.visual_model.geometryObjects[0].meshPath.endswith("t.dae")
