@@ -171,6 +171,7 @@ def test_a_session_without_a_device_is_strict_json_and_view_says_why_it_cannot(t
     timing = strict_load(out / "timing.json")
     assert timing["rate_hz"] is None
     strict_load(out / "metrics.json")
+    pytest.importorskip("meshcat", reason="pinfollow view needs the viz extra (meshcat)")
     done = subprocess.run(
         pinfollow("view", str(out), "--html", str(tmp_path / "x.html")),
         cwd=REPO, capture_output=True, text=True, timeout=120,

@@ -135,6 +135,10 @@ def test_bundled_configs_reach_their_targets_and_never_cap_the_leader(name):
             s = pf.load_config(CONFIGS / f"{name}.yaml", {"simulation.duration": 2.0})
     except pf.ModelError as exc:
         pytest.skip(str(exc))
+    except pf.ConfigError as exc:  # a model of an extra (model.mjcf without MuJoCo)
+        if "is not installed: pip install" not in str(exc):
+            raise
+        pytest.skip(str(exc))
     assert s.out_of_reach == []
     traj = pf.simulate(s)
     assert traj.info.get("leader_speed_capped", 0) == 0  # so their runs are unchanged

@@ -9,6 +9,7 @@ rebuilt bit for bit (``pinfollow rerun``).
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import subprocess
@@ -145,10 +146,10 @@ def test_a_sweep_run_without_its_trajectory_is_rebuilt_by_rerun(tmp_path, capsys
     assert main([*args, "--set", "simulation.duration=0.3", "--no-progress", "--jobs", "1"]) == 0
     (run,) = _runs(out)
     assert not (run / "trajectory.csv").exists()
-    # view says how to replay it
-    assert main(["view", str(run), "--html", str(tmp_path / "x.html")]) == 2
-    err = capsys.readouterr().err
-    assert "--keep-trajectories" in err and f"pinfollow rerun {run}" in err
+    if importlib.util.find_spec("meshcat") is not None:  # view says how to replay it [viz]
+        assert main(["view", str(run), "--html", str(tmp_path / "x.html")]) == 2
+        err = capsys.readouterr().err
+        assert "--keep-trajectories" in err and f"pinfollow rerun {run}" in err
     again = tmp_path / "again"
     assert main(["rerun", str(run), "--out", str(again), "--no-plot"]) == 0
     assert "metrics bit for bit" in capsys.readouterr().out
