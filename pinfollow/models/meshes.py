@@ -237,7 +237,8 @@ def check_mesh_path(
 def texture_names(dae: Path, where: str) -> list[str]:
     """The texture files a Collada mesh names, as written (``init_from`` in ``library_images``).
 
-    Pinocchio's viewer embeds each in the page (base64), from wherever the name leads:
+    Pinocchio's ``MeshcatVisualizer`` embeds each in its page (base64), from wherever the
+    name leads:
     relative to the ``.dae``'s folder, or absolute. Read with expat, expanding nothing.
 
     Raises:
