@@ -83,7 +83,10 @@ def test_the_bound_is_sound_no_configuration_reaches_beyond_it(scenarios, name, 
 def test_check_reports_a_target_out_of_reach(capsys):
     assert main(["check", str(PAPER_3LINK), "--set", "task.targets=[[0.5, 0.5], [10, 10]]"]) == 0
     out, err = capsys.readouterr()
-    assert "reach      frame 'hand' within 1.15 m of joint 'hip'; targets out of reach: 1" in out
+    assert (
+        "reach      frame 'hand' within 1.15 m of joint 'hip'; "
+        "targets out of reach: target 1 of 2 (task.targets[1])" in out
+    )
     says = "task.targets[1] = [10, 10] is out of reach: 14.14 m from the hip joint"
     assert f"warning: {PAPER_3LINK}: {says}" in err
 
@@ -131,6 +134,10 @@ def test_bundled_configs_reach_their_targets_and_never_cap_the_leader(name):
             warnings.simplefilter("error", pf.PinfollowWarning)
             s = pf.load_config(CONFIGS / f"{name}.yaml", {"simulation.duration": 2.0})
     except pf.ModelError as exc:
+        pytest.skip(str(exc))
+    except pf.ConfigError as exc:  # a model of an extra (model.mjcf without MuJoCo)
+        if "is not installed: pip install" not in str(exc):
+            raise
         pytest.skip(str(exc))
     assert s.out_of_reach == []
     traj = pf.simulate(s)
