@@ -6,8 +6,9 @@ its command through the stage; it uses only what
 :class:`~pinfollow.followers.base.Follower` declares, so it guards any follower. At every
 tick it
 
-1. checks the measurements (:data:`FAULT_Q` … :data:`FAULT_COMMAND` below) and handles a
-   faulty tick as documented in ``docs/safety.md``:
+1. checks the measurements (:data:`~pinfollow.control.settings.FAULT_Q` …
+   :data:`~pinfollow.control.settings.FAULT_COMMAND`) and handles a faulty tick as
+   documented in ``docs/safety.md``:
 
    ============================  ========================  ============================
    fault                          intent estimate ``v_F``   command ``q̇_F``
@@ -17,15 +18,18 @@ tick it
    ``dt`` ≤ 0, NaN, or > k·dt₀    held                      zero
    ``ẋ`` NaN/inf or implausible   held                      from the held estimate
    ``ẋ`` missing (dropped)        held                      from the held estimate
-   command NaN/inf                —                         zero
+   command NaN/inf, or refused    held                      zero
    ============================  ========================  ============================
 
    and raises :class:`~pinfollow.errors.MeasurementError` once more than
    ``max_consecutive_faults`` ticks in a row were faulty (then again at every call
-   until :meth:`reset`). Wrong sizes are programming errors and raise at once;
+   until :meth:`Guard.reset`). Wrong sizes and values that are not real numbers
+   (booleans, strings, masked arrays) are programming errors and raise at once;
 2. lets the follower compute its command from the valid measurements (the intent
    filter limits its own Euler step to ``α·dt ≤ 1``, bare or guarded:
-   :func:`pinfollow.followers.intent_filter.estimate_step`);
+   :func:`pinfollow.followers.plan.estimate_step`); a follower that refuses the tick
+   (:class:`~pinfollow.errors.MeasurementError`, e.g. a command beyond the float range)
+   is a command fault;
 3. limits the command (:class:`~pinfollow.law.limits.JointLimits`): no follower coordinate
    exceeds its velocity limit, and none passes a position limit over the next tick of
    length ``h = max(dt₀, dt)``. With ``saturation="redistribute"`` (the default) the
@@ -36,24 +40,23 @@ tick it
    ``"clamp"`` clips each coordinate;
 4. records per tick: ``sigma_leader`` = σ_min(J_L W_L⁻¹ J_Lᵀ), ``sigma_task`` =
    σ_min(J W⁻¹ Jᵀ) (W: the follower's weights; a zero weight counts as 1 here, only
-   the rank matters), ``damping`` (λ² of the follower's inverse), ``fault`` (the bits
-   below), ``sat.<joint>`` (1 when that coordinate was held at a limit) and
-   ``sat.deficit`` = ‖J_F (q̇_F − q̇_F,unlimited)‖ [m/s], the task velocity the limits
-   took away.
+   the rank matters), ``damping`` (λ² of the follower's inverse), ``fault`` (the bits),
+   ``sat.<joint>`` (1 when that coordinate was held at a limit) and ``sat.deficit`` =
+   ‖J_F (q̇_F − q̇_F,unlimited)‖ [m/s], the task velocity the limits took away.
 
-The common tick (no fault, no saturation, ``q``/``ẋ`` float64 arrays of the right size,
-``dt`` a float) runs in compiled kernels (:func:`pinfollow.fast.kernels.guard_measure`, and
-for a follower that offers its compiled tick through the declared hook
-:meth:`~pinfollow.followers.base.Follower.fused_tick` the whole guarded tick in
-:func:`pinfollow.fast.kernels.guarded_intent_step`); anything else, and every tick without
-numba, takes the plain code, :meth:`Guard.step_reference`, which is the reference
-``tests/control/test_guard_fast.py`` checks the compiled path against.
+**One tick path, chosen once.** The backend of the common tick (no fault, no saturation,
+``q``/``ẋ`` float64 arrays of the right size, ``dt`` a float) is chosen when the guard is
+built (:attr:`Guard.backend`, :mod:`pinfollow.control.backends`): ``compiled`` (numba
+kernels; with the follower's plan, :meth:`~pinfollow.followers.base.Follower.intent_plan`,
+the whole guarded tick in one kernel), ``floats`` (Python floats) or ``reference``
+(NumPy, :meth:`Guard.step_reference`). Every tick the first two do not finish goes to the
+reference, which ``tests/control/test_guard_fast.py`` holds them to.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
 from operator import mul
 from typing import Any
 
@@ -62,139 +65,55 @@ import pinocchio as pin
 
 from ..errors import MeasurementError, PinfollowError
 from ..fast import kernels, smallmath
-from ..followers.base import Follower
+from ..followers.base import Follower, real_vector
 from ..law.inverse import smallest_eigenvalue
 from ..law.kinematics import TaskKinematics
 from ..law.limits import JointLimits, redistribute
+from .backends import (
+    CompiledTick,
+    FusedTick,
+    choose_backend,
+    compiled_tick,
+    floats_tick,
+)
 from .controller import Controller
+from .settings import (
+    BACKENDS,
+    DEFAULT_MAX_FAULTS,
+    DEFAULT_STALL_WINDOW,
+    FAULT_COMMAND,
+    FAULT_DROPPED,
+    FAULT_DT,
+    FAULT_NAMES,
+    FAULT_Q,
+    FAULT_XDOT,
+    SATURATION_STRATEGIES,
+    GuardSettings,
+    conditioning_weights,
+)
 
-#: Default length of the end of each target's hold judged by the stall detection [s]
-#: (:func:`pinfollow.sim.conditioning.conditioning_metrics`).
-DEFAULT_STALL_WINDOW = 2.0
-
-#: Fault bits of the ``fault`` column.
-FAULT_Q = 1  #: ``q`` not finite, or a follower joint outside its limits by more than the tolerance.
-FAULT_XDOT = 2  #: ``ẋ`` not finite or faster than the chain can move.
-FAULT_DT = 4  #: ``dt`` not a positive finite number, or much longer than nominal.
-FAULT_DROPPED = 8  #: ``ẋ`` missing after the first tick.
-FAULT_COMMAND = 16  #: The wrapped follower returned a non-finite command.
-
-FAULT_NAMES = {
-    FAULT_Q: "q",
-    FAULT_XDOT: "xdot",
-    FAULT_DT: "dt",
-    FAULT_DROPPED: "dropped xdot",
-    FAULT_COMMAND: "command",
-}
-SATURATION_STRATEGIES = ("redistribute", "scale", "clamp")
-#: Default of ``max_consecutive_faults``: the first faulty measurement raises, as a bare
-#: follower's own check does; hardware loops that should ride out a dropped sample set it
-#: to a few ticks.
-DEFAULT_MAX_FAULTS = 0
+__all__ = [
+    "BACKENDS",
+    "DEFAULT_MAX_FAULTS",
+    "DEFAULT_STALL_WINDOW",
+    "FAULT_COMMAND",
+    "FAULT_DROPPED",
+    "FAULT_DT",
+    "FAULT_NAMES",
+    "FAULT_Q",
+    "FAULT_XDOT",
+    "SATURATION_STRATEGIES",
+    "Guard",
+    "GuardSettings",
+]
 
 _F64 = np.dtype(np.float64)
-
-
-@dataclass(frozen=True)
-class GuardSettings:
-    """How the guard judges measurements and handles saturation.
-
-    Attributes:
-        nominal_dt: dt₀, the loop's nominal tick [s], > 0.
-        max_dt_factor: A ``dt`` above ``max_dt_factor · dt₀`` is a fault (a stalled loop).
-        max_consecutive_faults: Faulty ticks in a row that are handled; one more raises
-            :class:`MeasurementError` (0, the default: the first fault raises, as the
-            bare followers' own check does).
-        range_tolerance: How far a follower joint's ``q`` may lie outside its position
-            limits before it is a fault [rad or m]; ``inf`` (the default): never, the
-            limits then only keep the command from pushing further out. 0.1 rad suits
-            an encoder on a prosthetic joint.
-        max_task_speed: ‖ẋ‖ above this is a fault [m/s]; ``None``: ``task_speed_factor ·
-            Σᵢ ‖Jᵢ(q)‖ v̄ᵢ`` over the active joints (what the chain can produce at its
-            velocity limits), no check when a limit is infinite.
-        task_speed_factor: Slack on the derived bound (noise, leaders faster than the
-            model's limits).
-        singular_threshold: σ below which the leader or the task counts as near-singular
-            (reported, and used by the stall detection of :mod:`pinfollow.sim.conditioning`).
-        saturation: ``"redistribute"``, ``"scale"`` or ``"clamp"`` (module docstring).
-        stall_window: Length of the end of each target's hold judged by the stall
-            detection [s] (:func:`pinfollow.sim.conditioning.conditioning_metrics`).
-    """
-
-    nominal_dt: float
-    max_dt_factor: float = 5.0
-    max_consecutive_faults: int = DEFAULT_MAX_FAULTS
-    range_tolerance: float = math.inf
-    max_task_speed: float | None = None
-    task_speed_factor: float = 2.0
-    singular_threshold: float = 1e-3
-    saturation: str = "redistribute"
-    stall_window: float = DEFAULT_STALL_WINDOW
-
-    def __post_init__(self) -> None:
-        if not (self.nominal_dt > 0 and math.isfinite(self.nominal_dt)):
-            raise PinfollowError(f"guard: nominal_dt must be > 0 s, got {self.nominal_dt!r}")
-        if not self.max_dt_factor >= 1:
-            raise PinfollowError(f"guard: max_dt_factor must be >= 1, got {self.max_dt_factor!r}")
-        if isinstance(self.max_consecutive_faults, bool) or not (
-            isinstance(self.max_consecutive_faults, int) and self.max_consecutive_faults >= 0
-        ):
-            raise PinfollowError(
-                "guard: max_consecutive_faults must be an integer >= 0, "
-                f"got {self.max_consecutive_faults!r}"
-            )
-        if not self.range_tolerance >= 0:
-            raise PinfollowError(
-                f"guard: range_tolerance must be >= 0, got {self.range_tolerance!r}"
-            )
-        if self.max_task_speed is not None and not self.max_task_speed > 0:
-            raise PinfollowError(
-                f"guard: max_task_speed must be > 0 m/s, got {self.max_task_speed!r}"
-            )
-        if not self.task_speed_factor >= 1:
-            raise PinfollowError(
-                f"guard: task_speed_factor must be >= 1, got {self.task_speed_factor!r}"
-            )
-        if not (self.singular_threshold >= 0 and math.isfinite(self.singular_threshold)):
-            raise PinfollowError(
-                f"guard: singular_threshold must be >= 0, got {self.singular_threshold!r}"
-            )
-        if not self.stall_window > 0:
-            raise PinfollowError(f"guard: stall_window must be > 0 s, got {self.stall_window!r}")
-        if self.saturation not in SATURATION_STRATEGIES:
-            raise PinfollowError(
-                f"guard: saturation must be one of {', '.join(SATURATION_STRATEGIES)}, "
-                f"got {self.saturation!r}"
-            )
-
-
-@dataclass(frozen=True)
-class GuardPlan:
-    """Packed arrays of the guard's compiled tick (:func:`pinfollow.fast.kernels.guard_layout`).
-
-    Attributes:
-        gf: Floats: header (k·dt₀, dt₀, speed bound, speed factor, ε), W⁻¹, v̄ of the
-            active joints, range and position bounds, v̄ of the follower, scratch.
-        gi: Ints: header (m, n, l, n − l, speed mode, limited, field starts), rows, cols,
-            q indices.
-        floats: Layout of ``gf``.
-        ints: Layout of ``gi``.
-    """
-
-    gf: np.ndarray
-    gi: np.ndarray
-    floats: kernels.Layout
-    ints: kernels.Layout
-
-
-def _inverse_weights(weights: np.ndarray) -> np.ndarray:
-    """W⁻¹ for the conditioning figures: 1/w, 0 for w = inf, and 1 for w = 0 (rank only)."""
-    w = np.asarray(weights, dtype=float)
-    out = np.ones_like(w)
-    finite_pos = np.isfinite(w) & (w > 0)
-    out[finite_pos] = 1.0 / w[finite_pos]
-    out[np.isinf(w)] = 0.0
-    return out
+_ND = np.ndarray
+# looked up once: each lookup is a sizeable part of a compiled tick
+_frame_jacobian = pin.computeFrameJacobian
+_LWA = pin.LOCAL_WORLD_ALIGNED
+_GUARD_OK, _GUARD_SLOW, _GUARD_INNER = kernels.GUARD_OK, kernels.GUARD_SLOW, kernels.GUARD_INNER
+_GUARD_STATUS = kernels.GUARD_STATUS
 
 
 class Guard(Controller):
@@ -204,26 +123,28 @@ class Guard(Controller):
     composition: the guard holds the follower and calls what its contract declares).
 
     Args:
-        follower: The follower to protect. Its compiled fused tick (the declared hook
-            ``fused_tick``) is read once, here.
+        follower: The follower to protect. Its plan (the one plan hook,
+            :meth:`~pinfollow.followers.base.Follower.intent_plan`) is read once, here.
         settings: Fault and saturation settings.
         limits: Limits of the follower's coordinates (in the follower's order), or
             ``None`` to leave the command unlimited.
         observed: Limits of the active joints (leader then follower), for the derived
             bound on ‖ẋ‖, or ``None`` for no derived bound. (The range check of ``q``
             uses ``limits``: the follower's own joints; the leader is only observed.)
-        fast: Use the compiled tick (:mod:`pinfollow.fast.kernels`): ``None`` when the
-            compiled path is on (:func:`pinfollow.fast.kernels.enabled`) and the task has at
-            most 3 dimensions, ``False`` never (every tick takes :meth:`step_reference`),
-            ``True`` whenever numba is installed, or raise.
+        backend: The common tick's backend, one of
+            :data:`~pinfollow.control.settings.BACKENDS` (``"compiled"``, ``"floats"``,
+            ``"reference"``), or ``None`` to choose
+            (:func:`~pinfollow.control.backends.choose_backend`: compiled when the
+            compiled path is on and m ≤ 3, else floats for m ≤ 3, else reference).
 
     Attributes:
         follower: The follower it guards.
+        backend: The backend its common tick runs on (chosen once, here).
         kinematics: The guard's own view of the chain (task position and ``J``).
         diagnostic_names: Names of the per-tick record (:attr:`last_record`).
         counts: Ticks so far with each fault, with saturation, near-singular leader/task.
         last_fault: What the last faulty tick got wrong (``""`` before any).
-        compiled: The compiled tick's arrays, or ``None`` (the plain path only).
+        compiled: The compiled tick's arrays (``compiled`` backend), else ``None``.
     """
 
     def __init__(
@@ -233,7 +154,7 @@ class Guard(Controller):
         limits: JointLimits | None = None,
         observed: JointLimits | None = None,
         *,
-        fast: bool | None = None,
+        backend: str | None = None,
     ):
         if isinstance(follower, Controller):
             raise PinfollowError("this follower is already guarded (it is a controller)")
@@ -254,7 +175,7 @@ class Guard(Controller):
         self.kinematics = TaskKinematics(follower.model, part, follower.task)
         self._nq, self._m = follower.model.nq, follower.task.dim
         self._n_l, self._n_f = part.n_leader, part.n_follower
-        self._inv_w = _inverse_weights(follower.weights)
+        self._inv_w = conditioning_weights(follower.weights)
         self._inv_w_L = self._inv_w[: self._n_l]
         self._speeds = None
         if observed is not None and np.isfinite(observed.velocity).all():
@@ -271,20 +192,26 @@ class Guard(Controller):
         )
         self._record = np.full(len(self.diagnostic_names), np.nan)
         self._zero = np.zeros(self._n_f)
-        self.compiled = self._compiled_plan(fast)
-        # without the compiled tick, the common tick on Python floats (tasks of m <= 3)
-        self._plain_args = (
-            self._plain_tick_args() if self.compiled is None and fast is None else None
-        )
-        # what the compiled tick reads, in one tuple: each Python call and attribute lookup
-        # is a sizeable part of a tick here. The last entry: the follower's own compiled
-        # tick (its declared hook), run inside the guard's kernel.
-        self._tick_args = None
-        if self.compiled is not None:
-            self._tick_args = (
-                self.compiled, follower.model, self.kinematics.data, follower.task.frame_id,
-                (self._nq,), (self._m,), self._record, follower.fused_tick(),
+        self._refusal = ""
+        self.backend = choose_backend(backend, self._m)
+        self.compiled: CompiledTick | None = None
+        plan = follower.intent_plan()
+        tick: Callable[..., np.ndarray]
+        if self.backend == "compiled":
+            self.compiled = compiled_tick(
+                settings, limits, self._inv_w, self._speeds, follower.model,
+                self.kinematics.data, follower.task.frame_id, follower.task.axis_index,
+                part.active_idx, self._n_l, self._n_f, self._record, plan,
             )  # fmt: skip
+            tick = self._tick_fused if isinstance(self.compiled, FusedTick) else self._tick_compiled
+        elif self.backend == "floats":
+            self._floats = floats_tick(
+                settings, limits, self._inv_w, self._speeds, self._nq, self._m, self._n_l, plan
+            )
+            tick = self._tick_floats
+        else:
+            tick = self.step_reference
+        self._tick = tick
         self.reset()
 
     @property
@@ -307,65 +234,6 @@ class Guard(Controller):
         """The record of the last tick, in :attr:`diagnostic_names` order."""
         return self._record
 
-    def _compiled_plan(self, fast: bool | None) -> GuardPlan | None:
-        """The compiled tick's arrays, or ``None`` (every tick takes the plain path)."""
-        if fast is False:
-            return None
-        if self._m > 3 or not (kernels.load() if fast else kernels.enabled()):
-            if fast:
-                raise PinfollowError("the guard's compiled path needs numba and m <= 3")
-            return None
-        s, lim, n_f = self.settings, self.limits, self._n_f
-        if lim is not None:
-            take, lower_in, upper_in = lim.bound_arrays()
-            # the same expressions as JointLimits.violations, so that the checks agree
-            lo_tol, hi_tol = lim.lower - s.range_tolerance, lim.upper + s.range_tolerance
-            vel = lim.velocity
-        else:
-            take = np.zeros(n_f, dtype=np.intp)
-            lower_in = lo_tol = np.full(n_f, -np.inf)
-            upper_in = hi_tol = vel = np.full(n_f, np.inf)
-        n = self._inv_w.size
-        speeds = np.zeros(n)
-        if s.max_task_speed is not None:
-            mode, speed = kernels.SPEED_GIVEN, s.max_task_speed
-        elif self._speeds is None:
-            mode, speed = kernels.SPEED_NONE, math.inf
-        else:
-            mode, speed, speeds = kernels.SPEED_DERIVED, math.inf, self._speeds
-        floats, ints = kernels.guard_layout(self._m, n, n_f)
-        part = self.follower.partition
-        gf, gi = kernels.pack_guard(
-            floats,
-            ints,
-            {
-                "limit_dt": s.max_dt_factor * s.nominal_dt,
-                "nominal_dt": s.nominal_dt,
-                "speed": speed,
-                "factor": s.task_speed_factor,
-                "singular": s.singular_threshold,
-                "inv_w": self._inv_w,
-                "speeds": speeds,
-                "lo_tol": lo_tol,
-                "hi_tol": hi_tol,
-                "lower_in": lower_in,
-                "upper_in": upper_in,
-                "vel": vel,
-            },
-            {
-                "m": self._m,
-                "n": n,
-                "nl": self._n_l,
-                "nf": n_f,
-                "speed_mode": mode,
-                "limited": int(lim is not None),
-                "rows": self.follower.task.axis_index,
-                "cols": part.active_idx,
-                "take": take,
-            },
-        )
-        return GuardPlan(gf, gi, floats, ints)
-
     def _follower_names(self) -> list[str]:
         model, out = self.follower.model, []
         for name in self.follower.partition.follower_names:
@@ -385,236 +253,154 @@ class Guard(Controller):
         self.counts = {name: 0 for name in (*FAULT_NAMES.values(), "saturated")}
         self.counts.update(near_singular_leader=0, near_singular_task=0)
 
-    def _vector(self, value: Any, name: str, size: int) -> np.ndarray:
-        try:
-            arr = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
-            raise MeasurementError(
-                f"{name} must be {size} numbers; got {type(value).__name__} {value!r}"
-            ) from None
-        if arr.shape != (size,):
-            raise MeasurementError(f"{name} must be {size} numbers; got shape {arr.shape}")
-        return arr
-
-    def _plain_tick_args(self) -> tuple | None:
-        """What :meth:`_tick_plain` reads, as Python floats, or ``None`` for m > 3."""
-        if self._m > 3:
-            return None
-        s, lim = self.settings, self.limits
-        bounds = None
-        if lim is not None:
-            take, lower_in, upper_in = lim.bound_arrays()
-            # the same expressions as JointLimits.violations and velocity_bounds
-            lo_tol, hi_tol = lim.lower - s.range_tolerance, lim.upper + s.range_tolerance
-            bounds = tuple(
-                zip(
-                    take.tolist(), lo_tol.tolist(), hi_tol.tolist(), lower_in.tolist(),
-                    upper_in.tolist(), lim.velocity.tolist(), strict=True,
-                )
-            )  # fmt: skip
-        return (
-            (self._nq,), (self._m,), s.max_dt_factor * s.nominal_dt, s.nominal_dt, bounds,
-            self._inv_w.tolist(), self._n_l,
-            None if self._speeds is None else self._speeds.tolist(),
-            s.max_task_speed, s.task_speed_factor, s.singular_threshold,
-            self.follower.float_tick(),
-        )  # fmt: skip
-
     def step(self, q, xdot, dt, qdot=None):  # noqa: D102 (see Controller and the module docstring)
-        args = self._tick_args
+        return self._tick(q, xdot, dt, qdot)
+
+    # -- the common tick, one function per backend ----------------------------------------
+
+    def _tick_fused(self, q: Any, xdot: Any, dt: Any, qdot: np.ndarray | None = None) -> np.ndarray:
+        """``compiled`` with the follower's plan: the guarded tick in one kernel."""
+        t: FusedTick = self.compiled  # type: ignore[assignment]
         if (
-            args is not None
-            and self._latched is None
-            and type(q) is np.ndarray
-            and type(xdot) is np.ndarray
+            self._latched is None
+            and type(q) is _ND
+            and type(xdot) is _ND
             and isinstance(dt, float)
+            and q.dtype is _F64
+            and xdot.dtype is _F64
+            and q.shape == t.q_shape
+            and xdot.shape == t.x_shape
         ):
-            # the common tick, kept in this one function and reading one tuple
-            plan, model, data, frame_id, q_shape, x_shape, rec, fused = args
-            if not (
-                q.dtype is _F64
-                and xdot.dtype is _F64
-                and q.shape == q_shape
-                and xdot.shape == x_shape
-            ):
-                return self.step_reference(q, xdot, dt, qdot)
-            J6 = pin.computeFrameJacobian(model, data, q, frame_id, pin.LOCAL_WORLD_ALIGNED)
-            if fused is not None:
-                code = kernels.guarded_intent_step(
-                    J6, q, xdot, dt, plan.gf, plan.gi, rec, self.follower.v_F,
-                    fused.fbuf, fused.ibuf, fused.out,
-                )  # fmt: skip
-                if code == kernels.GUARD_OK:
-                    self._ticks += 1
-                    self._consecutive = 0
-                    return fused.out.copy()
-                u = self._after_fused(fused, code, q, xdot, dt, qdot)
-            else:
-                u = self._step_separate(plan, J6, q, xdot, dt, qdot)
-            if u is not None:
-                return u
-            return self.step_reference(q, xdot, dt, qdot)
-        plain = self._plain_args  # no compiled tick: the common tick on floats
-        if (
-            plain is not None
-            and self._latched is None
-            and type(q) is np.ndarray
-            and type(xdot) is np.ndarray
-            and isinstance(dt, float)
-        ):
-            u = self._tick_plain(plain, q, xdot, float(dt), qdot)
-            if u is not None:
-                return u
+            J6 = _frame_jacobian(t.model, t.data, q, t.frame_id, _LWA)
+            code = kernels.guarded_intent_step(
+                J6, q, xdot, dt, t.gf, t.gi, t.rec, self.follower.v_F, t.fbuf, t.ibuf, t.out
+            )
+            if code == _GUARD_OK:
+                self._ticks += 1
+                self._consecutive = 0
+                return t.out.copy()
+            status = code & _GUARD_STATUS
+            if status != _GUARD_SLOW:  # no fault: the rest of the tick
+                self._good_tick(code)
+                if status == _GUARD_OK:
+                    return t.out.copy()
+                # the follower's kernel declined (v_F unchanged): its own step redoes it
+                u = (
+                    self._inner_step(q, xdot, dt, qdot, t.rec)
+                    if status == _GUARD_INNER
+                    else t.out.copy()
+                )
+                return self._finish(q, None, u, dt, 0, t.rec)
         return self.step_reference(q, xdot, dt, qdot)
 
-    def _tick_plain(
-        self,
-        plain: tuple,
-        q: np.ndarray,
-        xdot: np.ndarray,
-        dt: float,
-        qdot: np.ndarray | None,
-    ) -> np.ndarray | None:
-        """The common tick on Python floats: what :meth:`step_reference` does for a tick without a fault.
+    def _tick_compiled(
+        self, q: Any, xdot: Any, dt: Any, qdot: np.ndarray | None = None
+    ) -> np.ndarray:
+        """``compiled`` without a plan: the guard's kernels around the follower's own step."""
+        t: CompiledTick = self.compiled  # type: ignore[assignment]
+        if (
+            self._latched is None
+            and type(q) is _ND
+            and type(xdot) is _ND
+            and isinstance(dt, float)
+            and q.dtype is _F64
+            and xdot.dtype is _F64
+            and q.shape == t.q_shape
+            and xdot.shape == t.x_shape
+        ):
+            J6 = _frame_jacobian(t.model, t.data, q, t.frame_id, _LWA)
+            rec = t.rec
+            code = kernels.guard_measure(J6, q, xdot, dt, t.gf, t.gi, rec)
+            if not code & _GUARD_STATUS:  # no fault
+                self._good_tick(code)
+                u = self._inner_step(q, xdot, dt, qdot, rec)
+                if u is not None and kernels.guard_command(u, t.gf, t.gi) == _GUARD_OK:
+                    return u
+                return self._finish(q, None, u, dt, 0, rec)
+        return self.step_reference(q, xdot, dt, qdot)
 
-        The plain twin of the compiled tick (:func:`pinfollow.fast.kernels.guard_measure` and
-        :func:`~pinfollow.fast.kernels.guard_command`), for tasks of m ≤ 3 rows: the same
+    def _tick_floats(
+        self, q: Any, xdot: Any, dt: Any, qdot: np.ndarray | None = None
+    ) -> np.ndarray:
+        """``floats``: what :meth:`step_reference` does for a tick without a fault, on floats.
+
+        The twin of the compiled tick (:func:`pinfollow.fast.kernels.guard_measure` and
+        :func:`~pinfollow.fast.kernels.guard_command`) for tasks of m ≤ 3 rows: the same
         checks, records and bounds, with the small sums and the eigenvalues on floats
         (:mod:`pinfollow.fast.smallmath`) instead of a dozen NumPy calls of arrays of a few
-        numbers. A saturated or non-finite command is finished by the reference's own code.
-
-        Returns:
-            The command, or ``None`` when anything is off (a fault, an input of another
-            type or size): nothing was changed, and :meth:`step_reference` handles the tick.
+        numbers. Anything off (a fault, an input of another type or size) goes, with
+        nothing changed, to :meth:`step_reference`; a saturated, refused or non-finite
+        command is finished by the reference's own code.
         """
-        (
-            q_shape,
-            x_shape,
-            limit_dt,
-            nominal_dt,
-            bounds,
-            inv_w,
-            n_l,
-            speeds,
-            max_speed,
-            factor,
-            eps,
-            float_tick,
-        ) = plain
-        if (
-            q.dtype is not _F64
-            or xdot.dtype is not _F64
-            or q.shape != q_shape
-            or xdot.shape != x_shape
+        t = self._floats
+        if not (
+            self._latched is None
+            and type(q) is _ND
+            and type(xdot) is _ND
+            and isinstance(dt, float)
+            and q.dtype is _F64
+            and xdot.dtype is _F64
+            and q.shape == t.q_shape
+            and xdot.shape == t.x_shape
+            and 0.0 < dt <= t.limit_dt  # NaN too
         ):
-            return None
-        if not 0.0 < dt <= limit_dt:  # NaN too
-            return None
+            return self.step_reference(q, xdot, dt, qdot)
         qs, xs = q.tolist(), xdot.tolist()
         # a sum is finite only if every term is (a huge finite one may overflow: the
         # reference then decides)
         if not (math.isfinite(sum(qs)) and math.isfinite(sum(xs))):
-            return None
+            return self.step_reference(q, xdot, dt, qdot)
+        bounds = t.bounds
         if bounds is not None:
-            for i, lo_tol, hi_tol, _, _, _ in bounds:
-                if qs[i] < lo_tol or qs[i] > hi_tol:
-                    return None
+            for b in bounds:
+                if qs[b.index] < b.lo_tol or qs[b.index] > b.hi_tol:
+                    return self.step_reference(q, xdot, dt, qdot)
         J = self.kinematics.jacobian(q)
         rows = J.tolist()
-        A_L, A = smallmath.grams(rows, inv_w, n_l)
+        A_L, A = smallmath.grams(rows, t.inv_w, t.n_l)
         sigma_L, sigma = smallmath.smallest_eigenvalue(A_L), smallmath.smallest_eigenvalue(A)
-        if max_speed is not None:
-            bound = max_speed
-        elif speeds is None:
+        if t.max_speed is not None:
+            bound = t.max_speed
+        elif t.speeds is None:
             bound = math.inf
         else:  # Σⱼ ‖Jⱼ‖ v̄ⱼ (columns of J), as _task_speed_bound
-            reach = sum(map(mul, map(math.hypot, *rows), speeds))
+            reach = sum(map(mul, map(math.hypot, *rows), t.speeds))
             # a chain at rest in a singular pose can still be measured moving a little
-            bound = factor * reach + 1e-3
+            bound = t.factor * reach + 1e-3
         if math.hypot(*xs) > bound:
-            return None
+            return self.step_reference(q, xdot, dt, qdot)
         # a tick without a fault: recorded and counted as the reference does
         rec = self._record
         rec[:] = 0.0
         rec[0], rec[1] = sigma_L, sigma
         counts = self.counts
-        counts["near_singular_leader"] += int(sigma_L < eps)
-        counts["near_singular_task"] += int(sigma < eps)
+        counts["near_singular_leader"] += int(sigma_L < t.eps)
+        counts["near_singular_task"] += int(sigma < t.eps)
         self._ticks += 1
         self._consecutive = 0
-        # the follower's own tick on the same floats (its declared hook), else its step
-        u = None if float_tick is None else float_tick(q, xs, dt, rows, A, sigma)
+        # the follower's plan on the same floats, else (or where it declines) its own step
+        plan = t.plan
+        u = None if plan is None else plan.tick_floats(self.follower.v_F, q, xs, dt, rows, A, sigma)
         if u is None:
             u = self._inner_step(q, xdot, dt, qdot, rec)
+            if u is None:
+                return self._finish(q, J, u, dt, 0, rec)
         else:
-            rec[2] = self.follower.last_damping
+            rec[2] = plan.inverse.last_damping  # type: ignore[union-attr]
         us = u.tolist()
         if not math.isfinite(sum(us)):
             return self._finish(q, J, u, dt, 0, rec)
         if bounds is not None:
-            h = nominal_dt if nominal_dt > dt else dt
-            for (i, _, _, lower_in, upper_in, vel), uk in zip(bounds, us, strict=True):
-                qk = qs[i]
+            h = t.nominal_dt if t.nominal_dt > dt else dt
+            for b, uk in zip(bounds, us, strict=True):
+                qk = qs[b.index]
                 if not (
-                    min(max((lower_in - qk) / h, -vel), 0.0)
+                    min(max((b.lower_in - qk) / h, -b.velocity), 0.0)
                     <= uk
-                    <= min(max((upper_in - qk) / h, 0.0), vel)
+                    <= min(max((b.upper_in - qk) / h, 0.0), b.velocity)
                 ):
                     return self._finish(q, J, u, dt, 0, rec)  # saturation: the reference limits it
         return u
-
-    def _after_fused(
-        self,
-        fused: kernels.TickPlan,
-        code: int,
-        q: np.ndarray,
-        xdot: np.ndarray,
-        dt: float,
-        qdot: np.ndarray | None,
-    ) -> np.ndarray | None:
-        """The rest of a tick :func:`~pinfollow.fast.kernels.guarded_intent_step` did not finish.
-
-        Returns:
-            ``None`` for a faulty tick (nothing changed: :meth:`step_reference` handles
-            it), else the command, with a saturated or non-finite one handled by
-            :meth:`_finish` as in :meth:`step_reference`.
-        """
-        rec = self._record
-        status = code & kernels.GUARD_STATUS
-        if status == kernels.GUARD_SLOW:
-            return None
-        self._good_tick(code)
-        if status == kernels.GUARD_OK:
-            return fused.out.copy()
-        if status == kernels.GUARD_INNER:  # v_F restored: the follower's own step redoes it
-            u = self._inner_step(q, xdot, dt, qdot, rec)
-        else:
-            u = fused.out.copy()
-        return self._finish(q, None, u, dt, 0, rec)
-
-    def _step_separate(
-        self,
-        plan: GuardPlan,
-        J6: np.ndarray,
-        q: np.ndarray,
-        xdot: np.ndarray,
-        dt: float,
-        qdot: np.ndarray | None,
-    ) -> np.ndarray | None:
-        """The guard's kernel around the follower's own step (no fused tick).
-
-        Returns:
-            ``None`` for a faulty tick (nothing changed), else the command.
-        """
-        rec = self._record
-        code = kernels.guard_measure(J6, q, xdot, dt, plan.gf, plan.gi, rec)
-        if code & kernels.GUARD_STATUS:
-            return None
-        self._good_tick(code)
-        u = self._inner_step(q, xdot, dt, qdot, rec)
-        if kernels.guard_command(u, plan.gf, plan.gi) == kernels.GUARD_OK:
-            return u
-        return self._finish(q, None, u, dt, 0, rec)
 
     def _good_tick(self, code: int) -> None:
         """Count a tick without a fault and its near-singular flags (``code``'s bits)."""
@@ -628,15 +414,16 @@ class Guard(Controller):
     def step_reference(
         self, q: Any, xdot: Any, dt: Any, qdot: np.ndarray | None = None
     ) -> np.ndarray:
-        """:meth:`step` in plain Python and NumPy: the reference of the compiled path.
+        """:meth:`step` in Python and NumPy: the ``reference`` backend.
 
-        Handles every tick: faults, saturation, inputs of any type.
+        Handles every tick: faults, saturation, inputs of any type; the ``compiled`` and
+        ``floats`` backends are held to it.
         """
         if self._latched is not None:
             raise MeasurementError(self._latched)
-        q = self._vector(q, "q", self._nq)
+        q = real_vector("q", q, self._nq)
         if xdot is not None:
-            xdot = self._vector(xdot, "xdot", self._m)
+            xdot = real_vector("xdot", xdot, self._m)
         faults, why = 0, []
         rec = self._record
         rec[:] = 0.0
@@ -644,7 +431,7 @@ class Guard(Controller):
 
         dt_ok = isinstance(dt, (int, float, np.floating, np.integer)) and not isinstance(dt, bool)
         dt_ok = dt_ok and math.isfinite(dt) and dt > 0
-        limit_dt = self.settings.max_dt_factor * self.settings.nominal_dt
+        limit_dt = self.settings.limit_dt
         if not dt_ok or dt > limit_dt:
             faults |= FAULT_DT
             why.append(
@@ -702,6 +489,8 @@ class Guard(Controller):
 
     # -- parts --------------------------------------------------------------------------
 
+    # -- parts --------------------------------------------------------------------------
+
     def _inner_step(
         self,
         q: np.ndarray,
@@ -709,12 +498,23 @@ class Guard(Controller):
         dt: float,
         qdot: np.ndarray | None,
         rec: np.ndarray,
-    ) -> np.ndarray:
-        """The follower's command (of its size, else an error); records λ²."""
-        if self._uses_qdot:
-            u = self.follower.step(q, xdot, dt, qdot)
-        else:
-            u = self.follower.step(q, xdot, dt)
+    ) -> np.ndarray | None:
+        """The follower's command (of its size, else an error); records λ².
+
+        Returns:
+            ``None`` when the follower refused the tick (a
+            :class:`~pinfollow.errors.MeasurementError` of its own, e.g. a command beyond
+            the float range; the reason in ``self._refusal``, λ² recorded as NaN).
+        """
+        try:
+            if self._uses_qdot:
+                u = self.follower.step(q, xdot, dt, qdot)
+            else:
+                u = self.follower.step(q, xdot, dt)
+        except MeasurementError as exc:
+            self._refusal = str(exc)
+            rec[2] = math.nan
+            return None
         if not (type(u) is np.ndarray and u.dtype is _F64 and u.shape == self._u_shape):
             u = self.command_of(u)
         rec[2] = float(self.follower.last_damping)
@@ -724,12 +524,16 @@ class Guard(Controller):
         self,
         q: np.ndarray,
         J: np.ndarray | None,
-        u: np.ndarray,
+        u: np.ndarray | None,
         dt: float,
         faults: int,
         rec: np.ndarray,
     ) -> np.ndarray:
-        """Reject a non-finite command, then limit it (``J`` evaluated here if ``None``)."""
+        """Reject a refused or non-finite command, then limit it (``J`` evaluated if ``None``)."""
+        if u is None:
+            rec[3] = faults | FAULT_COMMAND
+            self._fault(FAULT_COMMAND, [f"the follower refused the tick: {self._refusal}"])
+            return self._zero.copy()
         if not np.isfinite(u).all():
             rec[3] = faults | FAULT_COMMAND
             self._fault(FAULT_COMMAND, [f"the follower's command is not finite: {u.tolist()}"])

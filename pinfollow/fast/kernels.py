@@ -211,8 +211,9 @@ def status() -> str:
 
 #: Status codes of the kernels.
 OK = 0
-SINGULAR = 1  # exactly singular and undamped: the caller falls back to the plain path
+SINGULAR = 1  # exactly singular and undamped: the caller takes its reference (NumPy) path
 BAD_MEASUREMENT = 2
+NOT_FINITE = 3  # the command overflowed (a finite but huge input): nothing was updated
 
 
 @kernel
@@ -408,8 +409,9 @@ def _packed(
 # The agent tick (task_step, intent_filter_step, reach_step).
 #: Header of the float buffer: α, synergy flag, ε, λ²_max, then σ and λ² of the last call.
 TICK_FLOAT_HEADER = ("alpha", "synergy", "threshold", "max_damping", "sigma", "lambda2")
-#: Array fields of the float buffer (n each): q̂, K, W⁻¹ and the q̂̇ scratch, over the active columns.
-TICK_FLOAT_ARRAYS = ("q_ref", "gains", "inv_w", "hat")
+#: Array fields of the float buffer: q̂, K, W⁻¹ and the q̂̇ scratch over the active columns
+#: (n each), then the new estimate's scratch (m), kept until the command is known finite.
+TICK_FLOAT_ARRAYS = ("q_ref", "gains", "inv_w", "hat", "estimate")
 #: Array fields of the int buffer: task rows (m), active columns (n), output positions (nsel).
 TICK_INT_ARRAYS = ("rows", "cols", "sel")
 #: Header of the int buffer: sizes, the posture mode, then the start of every array field.
@@ -425,6 +427,7 @@ F_ALPHA, F_SYNERGY, F_THRESHOLD = _TF["alpha"], _TF["synergy"], _TF["threshold"]
 F_MAX_DAMPING, F_SIGMA, F_LAMBDA2 = _TF["max_damping"], _TF["sigma"], _TF["lambda2"]
 I_M, I_N, I_HAT_MODE, I_NSEL = _TI["m"], _TI["n"], _TI["hat_mode"], _TI["nsel"]
 I_Q_REF, I_GAINS, I_INV_W, I_HAT = _TI["@q_ref"], _TI["@gains"], _TI["@inv_w"], _TI["@hat"]
+I_ESTIMATE = _TI["@estimate"]
 I_ROWS, I_COLS, I_SEL = _TI["@rows"], _TI["@cols"], _TI["@sel"]
 
 #: hat_mode values: no posture term; q̂̇ = −K (q − q̂) computed in the kernel (revolute and
@@ -434,7 +437,10 @@ HAT_NONE, HAT_EUCLIDEAN, HAT_GIVEN = 0, 1, 2
 
 def tick_layout(m: int, n: int, nsel: int) -> tuple[Layout, Layout]:
     """The float and int buffer layouts of an agent's tick (m task rows, n columns)."""
-    floats = Layout([*((h, 1) for h in TICK_FLOAT_HEADER), *((a, n) for a in TICK_FLOAT_ARRAYS)])
+    fsizes = {"estimate": m}
+    floats = Layout(
+        [*((h, 1) for h in TICK_FLOAT_HEADER), *((a, fsizes.get(a, n)) for a in TICK_FLOAT_ARRAYS)]
+    )
     sizes = {"rows": m, "cols": n, "sel": nsel}
     ints = Layout([*((h, 1) for h in TICK_INT_HEADER), *((a, sizes[a]) for a in TICK_INT_ARRAYS)])
     return floats, ints
@@ -567,20 +573,23 @@ def intent_filter_step(J6: np.ndarray, q: np.ndarray, xdot: np.ndarray, observed
                        out: np.ndarray) -> int:  # fmt: skip
     """One tick of the intent-filter follower (eq. 6 lines 2–3), in place.
 
-    Checks the measurements (``q`` and ``ẋ`` finite, ``0 < dt < inf``), updates
-    ``v_F ← v_F − a·(v_F − ẋ)`` with ``a = min(α·dt, 1)`` when ``observed`` (the explicit
-    Euler step of eq. 6 line 3, kept a convex average: it is unstable for α·dt > 2), then
-    :func:`task_step` with ``v = v_F``.
+    Checks the measurements (``q`` and ``ẋ`` finite, ``0 < dt < inf``), computes
+    ``v_F − a·(v_F − ẋ)`` with ``a = min(α·dt, 1)`` when ``observed`` (the explicit Euler
+    step of eq. 6 line 3, kept a convex average: it is unstable for α·dt > 2), then
+    :func:`task_step` with it; ``v_F`` takes the new estimate only when the command is
+    finite.
 
     Returns:
-        ``OK``, ``SINGULAR`` (caller falls back) or ``BAD_MEASUREMENT`` (non-finite input,
-        nothing updated).
+        ``OK``; else nothing was updated: ``SINGULAR`` (the caller takes its reference
+        path), ``BAD_MEASUREMENT`` (a non-finite input) or ``NOT_FINITE`` (a command
+        beyond the float range, from a finite but huge input).
     """
     if not (dt > 0.0 and math.isfinite(dt)):
         return BAD_MEASUREMENT
     for i in range(q.size):
         if not math.isfinite(q[i]):
             return BAD_MEASUREMENT
+    v = v_F
     if observed:
         for i in range(xdot.size):
             if not math.isfinite(xdot[i]):
@@ -589,9 +598,19 @@ def intent_filter_step(J6: np.ndarray, q: np.ndarray, xdot: np.ndarray, observed
             gain = dt * fbuf[F_ALPHA]
             if gain > 1.0:
                 gain = 1.0
+            v = fbuf[ibuf[I_ESTIMATE] : ibuf[I_ESTIMATE] + v_F.size]
             for i in range(v_F.size):
-                v_F[i] = v_F[i] - gain * (v_F[i] - xdot[i])
-    return task_step(J6, q, v_F, fbuf, ibuf, out)
+                v[i] = v_F[i] - gain * (v_F[i] - xdot[i])
+    status = task_step(J6, q, v, fbuf, ibuf, out)
+    if status != OK:
+        return status
+    for k in range(out.size):
+        if not math.isfinite(out[k]):
+            return NOT_FINITE
+    if observed and fbuf[F_SYNERGY] != 0.0:
+        for i in range(v_F.size):
+            v_F[i] = v[i]
+    return OK
 
 
 @kernel
@@ -617,11 +636,10 @@ GUARD_FLOAT_HEADER = ("limit_dt", "nominal_dt", "speed", "factor", "singular")
 #: Array fields of the guard's float buffer: W⁻¹ and v̄ of the active joints (n each);
 #: the range-check bounds q_min − tol, q_max + tol, the limits moved in by the margin
 #: and v̄ of the follower (n_f each); the bounds lo and hi written per tick (n_f each);
-#: a copy of v_F (m) to undo a tick the caller redoes; room for J_L W_L⁻¹ J_Lᵀ and
-#: J W⁻¹ Jᵀ (m² each; no allocation per tick).
+#: room for J_L W_L⁻¹ J_Lᵀ and J W⁻¹ Jᵀ (m² each; no allocation per tick).
 GUARD_FLOAT_ARRAYS = (
     "inv_w", "speeds", "lo_tol", "hi_tol", "lower_in", "upper_in", "vel", "lo", "hi",
-    "saved", "A_L", "A",
+    "A_L", "A",
 )  # fmt: skip
 #: Array fields of the guard's int buffer: task rows (m), active columns (n), the q index
 #: of each follower coordinate (n_f).
@@ -644,7 +662,7 @@ GI_INV_W, GI_SPEEDS, GI_LO_TOL, GI_HI_TOL = (
     _GI["@hi_tol"],
 )
 GI_LOWER_IN, GI_UPPER_IN, GI_VEL = _GI["@lower_in"], _GI["@upper_in"], _GI["@vel"]
-GI_LO, GI_HI, GI_SAVED, GI_A_L, GI_A = _GI["@lo"], _GI["@hi"], _GI["@saved"], _GI["@A_L"], _GI["@A"]
+GI_LO, GI_HI, GI_A_L, GI_A = _GI["@lo"], _GI["@hi"], _GI["@A_L"], _GI["@A"]
 GI_ROWS, GI_COLS, GI_TAKE = _GI["@rows"], _GI["@cols"], _GI["@take"]
 
 #: How the guard bounds ‖ẋ‖: a given speed, no bound, or factor · Σᵢ ‖Jᵢ‖ v̄ᵢ + 1e-3.
@@ -653,7 +671,7 @@ SPEED_GIVEN, SPEED_NONE, SPEED_DERIVED = 0, 1, 2
 
 def guard_layout(m: int, n: int, n_f: int) -> tuple[Layout, Layout]:
     """The float and int buffer layouts of the guard's tick."""
-    fsizes = {"inv_w": n, "speeds": n, "saved": m, "A_L": m * m, "A": m * m}
+    fsizes = {"inv_w": n, "speeds": n, "A_L": m * m, "A": m * m}
     floats = Layout(
         [
             *((h, 1) for h in GUARD_FLOAT_HEADER),
@@ -810,20 +828,15 @@ def guarded_intent_step(J6: np.ndarray, q: np.ndarray, xdot: np.ndarray, dt: flo
     the same Jacobian).
 
     Returns:
-        ``GUARD_SLOW`` (nothing changed), ``GUARD_INNER`` (the follower's kernel declined;
-        ``v_F`` is restored), else :func:`guard_command`'s result, with the flags of
-        :func:`guard_measure`; ``rec[2]`` then holds λ².
+        ``GUARD_SLOW`` (nothing changed), ``GUARD_INNER`` (the follower's kernel declined,
+        ``v_F`` unchanged: the follower's own step redoes the tick), else
+        :func:`guard_command`'s result, with the flags of :func:`guard_measure`; ``rec[2]``
+        then holds λ².
     """
     flags = guard_measure(J6, q, xdot, dt, gf, gi, rec)
     if flags & GUARD_STATUS:
         return flags
-    m = gi[GI_M]
-    saved = gf[gi[GI_SAVED] : gi[GI_SAVED] + m]
-    for i in range(m):
-        saved[i] = v_F[i]
     if intent_filter_step(J6, q, xdot, True, dt, v_F, fbuf, ibuf, out) != OK:
-        for i in range(m):
-            v_F[i] = saved[i]
         return flags | GUARD_INNER
     rec[2] = fbuf[F_LAMBDA2]
     return flags | guard_command(out, gf, gi)

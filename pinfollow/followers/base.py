@@ -23,8 +23,7 @@ from __future__ import annotations
 import abc
 import math
 import numbers
-from collections.abc import Callable
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 import pinocchio as pin
@@ -34,28 +33,35 @@ from ..errors import MeasurementError
 from ..law.partition import JointPartition
 from ..law.posture import Posture
 from ..law.task import FrameTask
-
-if TYPE_CHECKING:
-    from ..fast import kernels
+from .plan import IntentPlan
 
 _F64 = np.dtype(np.float64)
+_BOOLS = (bool, np.bool_)
 
 #: The paper's conditions (section V), in the order of its figures.
 CONDITIONS = ("PC", "PC-S", "PC-N", "FE", "SS", "HC")
 
 
-def as_vector(name: str, value: Any, size: int) -> np.ndarray:
-    """A measurement as a float array of ``size`` finite numbers.
+def real_vector(name: str, value: Any, size: int, what: str = "numbers") -> np.ndarray:
+    """A measurement as a float array of ``size`` real numbers (finite or not).
 
-    Accepts any array-like of real numbers (an array, a list, a tuple); a float64 array
-    is returned as it is.
+    Accepts any array-like of real numbers (an array, a list, a tuple, ints, floats, numpy
+    scalars); a float64 array is returned as it is. Booleans, complex numbers, strings,
+    ``None`` and masked arrays (whose mask ``np.asarray`` would drop) are refused.
 
     Raises:
-        MeasurementError: Not ``size`` real numbers, or not all finite.
+        MeasurementError: Not ``size`` real numbers (``"{name} must be {size} {what}"``).
     """
     arr: np.ndarray | None
     if type(value) is np.ndarray and value.dtype is _F64:
         arr = value
+    elif isinstance(value, np.ma.MaskedArray):
+        raise MeasurementError(
+            f"{name} must be {size} {what}; got a masked array (its mask would be "
+            "ignored: pass the values it holds, or refuse the sample)"
+        )
+    elif isinstance(value, (list, tuple)) and any(isinstance(v, _BOOLS) for v in value):
+        arr = None  # NumPy would read [True, 0.5, 0.0] as [1.0, 0.5, 0.0]
     else:
         try:
             arr = np.asarray(value)
@@ -69,12 +75,41 @@ def as_vector(name: str, value: Any, size: int) -> np.ndarray:
             arr = None
     if arr is None or arr.shape != (size,):
         shown = f"shape {arr.shape}" if arr is not None else f"{type(value).__name__} {value!r}"
-        raise MeasurementError(f"{name} must be {size} finite numbers; got {shown}")
+        raise MeasurementError(f"{name} must be {size} {what}; got {shown}")
+    return arr
+
+
+def as_vector(name: str, value: Any, size: int) -> np.ndarray:
+    """A measurement as a float array of ``size`` finite numbers (:func:`real_vector`, finite).
+
+    Raises:
+        MeasurementError: Not ``size`` real numbers, or not all finite.
+    """
+    arr = real_vector(name, value, size, "finite numbers")
     # a sum of floats is finite only if every one is (a sum of huge ones may overflow: then
     # each is checked); on a few numbers this is several times cheaper than np.isfinite
     if not math.isfinite(sum(arr.tolist())) and not np.isfinite(arr).all():
         raise MeasurementError(f"{name} must be {size} finite numbers; got {arr.tolist()}")
     return arr
+
+
+def finite_command(u: np.ndarray, xdot: Any) -> np.ndarray:
+    """``u`` when every entry is finite; a command beyond the float range is refused.
+
+    A finite but huge measurement (``ẋ = [1.7e308, 1.7e308]``, a ``dt`` of 1e-300 under a
+    finite difference) can make a command that no float holds; the tick is then refused
+    rather than a NaN or an infinity commanded.
+
+    Raises:
+        MeasurementError: Some entry of ``u`` is not finite.
+    """
+    if math.isfinite(sum(u.tolist())) or np.isfinite(u).all():
+        return u
+    shown = "" if xdot is None else f" (xdot = {np.asarray(xdot).tolist()})"
+    raise MeasurementError(
+        f"the measurements{shown} give a command beyond the float range: the tick is "
+        "refused, the follower's state unchanged"
+    )
 
 
 def as_tick(dt: Any) -> float:
@@ -92,13 +127,6 @@ def as_tick(dt: Any) -> float:
     if not (value > 0 and math.isfinite(value)):
         raise MeasurementError(f"dt must be a positive number of seconds; got {dt!r}")
     return value
-
-
-#: :meth:`Follower.float_tick`'s function: ``(q, xdot, dt, rows, A, sigma) -> command | None``.
-FloatTick = Callable[
-    [np.ndarray, list[float], float, list[list[float]], list[list[float]], float],
-    "np.ndarray | None",
-]
 
 
 class Follower(Agent, abc.ABC):
@@ -239,28 +267,15 @@ class Follower(Agent, abc.ABC):
         """
         return None
 
-    def fused_tick(self) -> kernels.TickPlan | None:
-        """The compiled tick that *is* this follower's :meth:`step`, for the safety stage.
+    def intent_plan(self) -> IntentPlan | None:
+        """This follower's :meth:`step` as the intent filter's tick, for the safety stage.
 
-        A follower whose step is exactly :func:`pinfollow.fast.kernels.intent_filter_step` on
-        this plan (posture velocity computed in the kernel) returns the plan, and the
-        safety stage then runs both in one compiled call; ``None`` (the default) makes the
-        stage call :meth:`step`.
-        """
-        return None
-
-    def float_tick(self) -> FloatTick | None:
-        """This follower's :meth:`step` on Python floats, for the safety stage's plain tick.
-
-        Without the compiled kernels the safety stage checks a tick on Python floats
-        (:mod:`pinfollow.fast.smallmath`): it evaluates the task Jacobian ``J`` of the active
-        joints, ``A = J W⁻¹ Jᵀ`` with :attr:`weights` and its smallest eigenvalue σ. A
-        follower whose step needs no more than these returns a function
-        ``tick(q, xdot, dt, rows, A, sigma)`` (``rows``: ``J`` as lists, ``xdot`` the
-        measured task velocity as a list, already checked) that does what :meth:`step`
-        does and returns its command, or ``None`` — before changing any state — when it
-        cannot (the stage then calls :meth:`step`). ``None`` (the default): the stage
-        always calls :meth:`step`.
+        The one plan hook. A follower whose step is exactly the intent filter's tick (eq. 6
+        lines 2–3 on its weighted inverse, :class:`~pinfollow.followers.plan.IntentPlan`)
+        returns its plan, and the safety stage then runs the tick itself on the backend it
+        was built with: in one compiled kernel with its checks, or on the Python floats of
+        its checks. ``None`` (the default): the stage calls :meth:`step`. Read once, when
+        the stage is built.
         """
         return None
 

@@ -17,7 +17,8 @@ from ..law.kinematics import compiled_plan
 from ..law.partition import JointPartition
 from ..law.posture import Posture
 from ..law.task import FrameTask
-from .base import FloatTick, Follower
+from .base import Follower, finite_command
+from .plan import IntentPlan, estimate_step
 
 if TYPE_CHECKING:
     from typing_extensions import Self
@@ -27,7 +28,7 @@ _F64 = np.dtype(np.float64)
 _ND = np.ndarray
 _frame_jacobian = pin.computeFrameJacobian
 _LWA = pin.LOCAL_WORLD_ALIGNED
-_OK, _HAT_GIVEN = kernels.OK, kernels.HAT_GIVEN
+_OK, _HAT_GIVEN, _SINGULAR = kernels.OK, kernels.HAT_GIVEN, kernels.SINGULAR
 
 #: Default α [1/s].
 DEFAULT_ALPHA = 10.0
@@ -46,18 +47,6 @@ INITIAL_ESTIMATE = Parameter(
     default=None,
     default_doc="zeros",
 )
-
-
-def estimate_step(alpha: float, dt: float) -> float:
-    """The Euler step ``a`` of ``v_F ← v_F − a (v_F − ẋ)``: ``a = min(α·dt, 1)``.
-
-    Explicit Euler of eq. 6 line 3 is ``a = α·dt``, unstable for α·dt > 2 (a late tick, a
-    coarse loop); capped at 1, ``v_F`` stays between its last value and ``ẋ``, so the
-    command stays bounded for any ``dt``. The compiled tick
-    (:func:`pinfollow.fast.kernels.intent_filter_step`) applies the same rule.
-    """
-    a = dt * alpha
-    return 1.0 if a > 1.0 else a
 
 
 class IntentFilterFollower(Follower):
@@ -86,7 +75,8 @@ class IntentFilterFollower(Follower):
             ``False`` never, ``True`` whenever numba is installed, or raise.
 
     Attributes:
-        compiled: The compiled tick's plan, or ``None`` (the plain NumPy path).
+        compiled: The compiled tick's plan, or ``None`` (the reference NumPy step,
+            :meth:`step_reference`).
     """
 
     type_name = "intent-filter"
@@ -127,8 +117,6 @@ class IntentFilterFollower(Follower):
         self._q_shape, self._x_shape = (model.nq,), (task.dim,)
         self._data, self._frame_id = self.kinematics.data, task.frame_id
         self.compiled = self._compiled_plan(fast)
-        # the tick on Python floats applies: m <= 3 rows, every weight positive and finite
-        self._float_ok = task.dim <= 3 and self.inverse.floats_apply
 
     @classmethod
     def from_config(cls, ctx: AgentContext, params: Mapping[str, Any]) -> Self:
@@ -145,7 +133,7 @@ class IntentFilterFollower(Follower):
         )  # fmt: skip
 
     def _compiled_plan(self, fast: bool | None) -> kernels.TickPlan | None:
-        """The compiled tick's arrays (:mod:`pinfollow.fast.kernels`), or ``None`` (plain path)."""
+        """The compiled tick's arrays (:mod:`pinfollow.fast.kernels`), or ``None`` (reference)."""
         if fast is False:
             return None
         plan = compiled_plan(
@@ -178,18 +166,27 @@ class IntentFilterFollower(Follower):
         plan = self.compiled
         return plan.damping if plan is not None else self.inverse.last_damping
 
-    def fused_tick(self) -> kernels.TickPlan | None:
-        """The compiled plan, when this class's :meth:`step` is the kernel's tick.
+    def intent_plan(self) -> IntentPlan | None:
+        """This follower's tick for the safety stage, when :meth:`step` is this class's.
 
-        A subclass that overrides :meth:`step` (or a posture velocity computed in Python,
-        ``HAT_GIVEN``) runs its own step instead.
+        A subclass that overrides :meth:`step` runs its own step instead (``None``). The
+        plan's :attr:`~pinfollow.followers.plan.IntentPlan.kernel` is the compiled plan
+        when the posture velocity is computed in the kernel (not ``HAT_GIVEN``, a posture
+        velocity from ``pin.difference``).
         """
-        plan = self.compiled
-        if plan is None or plan.hat_mode == kernels.HAT_GIVEN:
-            return None
         if type(self).step is not IntentFilterFollower.step:
             return None
-        return plan
+        plan = self.compiled
+        kernel = plan if plan is not None and plan.hat_mode != kernels.HAT_GIVEN else None
+        return IntentPlan(
+            alpha=self.alpha,
+            synergy=self.use_synergy,
+            inverse=self.inverse,
+            posture=self.posture if self.use_nullspace else None,
+            active=self._active,
+            rows=self._follower,
+            kernel=kernel,
+        )
 
     def assumption_warnings(self, gain: float, posture_gains: np.ndarray) -> list[str]:
         """α ≤ γ or α ≤ max(K): the paper's sufficient condition for convergence fails."""
@@ -212,14 +209,18 @@ class IntentFilterFollower(Follower):
     # -- the tick --------------------------------------------------------------------------
 
     def update_estimate(self, xdot: np.ndarray, dt: float) -> None:
-        """``v_F ← v_F − a·(v_F − ẋ)``, ``a = min(α·dt, 1)``: eq. 6 line 3 (in place)."""
+        """``v_F ← v_F − a·(v_F − ẋ)``, ``a = min(α·dt, 1)``: eq. 6 line 3."""
         if self.use_synergy:
-            self.v_F -= estimate_step(self.alpha, dt) * (self.v_F - xdot)
+            self.v_F = self._next_estimate(xdot, dt)
+
+    def _next_estimate(self, xdot: np.ndarray, dt: float) -> np.ndarray:
+        """``v_F − a·(v_F − ẋ)``, ``a = min(α·dt, 1)`` (eq. 6 line 3), as a new array."""
+        return self.v_F - estimate_step(self.alpha, dt) * (self.v_F - xdot)
 
     def step(self, q, xdot, dt, qdot=None):  # noqa: D102 (documented in Follower)
         plan = self.compiled
         if plan is None:
-            return self.step_plain(q, xdot, dt)
+            return self.step_reference(q, xdot, dt)
         # the compiled tick takes float64 arrays of the right size and a float dt; anything
         # else is converted (or refused) first. Each check here is a sizeable part of a tick.
         if (
@@ -243,58 +244,35 @@ class IntentFilterFollower(Follower):
         )  # fmt: skip
         if status == _OK:
             return plan.out.copy()
-        if status == kernels.BAD_MEASUREMENT:
-            self.check_measurement(q, xdot, dt)
-        # exactly singular and undamped: the plain solve (pseudo-inverse); v_F is updated
-        qdot_F = self._command(q)
-        plan.fbuf[kernels.F_SIGMA] = self.inverse.last_sigma
-        plan.fbuf[kernels.F_LAMBDA2] = self.inverse.last_damping
+        # nothing was updated: the reference step decides (it refuses a bad measurement or
+        # a command beyond the float range; solves an exactly singular, undamped task)
+        qdot_F = self.step_reference(q, xdot, dt)
+        if status == _SINGULAR:
+            plan.fbuf[kernels.F_SIGMA] = self.inverse.last_sigma
+            plan.fbuf[kernels.F_LAMBDA2] = self.inverse.last_damping
         return qdot_F
 
-    def step_plain(self, q: Any, xdot: Any, dt: Any) -> np.ndarray:
-        """:meth:`step` in plain NumPy: the reference the compiled kernel is tested against."""
-        q, xdot, dt = self.check_measurement(q, xdot, dt)
-        if xdot is not None:
-            self.update_estimate(xdot, dt)
-        return self._command(q)
+    def step_reference(self, q: Any, xdot: Any, dt: Any) -> np.ndarray:
+        """:meth:`step` in NumPy: the reference the compiled kernel is tested against.
 
-    def float_tick(self) -> FloatTick | None:  # noqa: D102 (see Follower)
-        return self._float_step if self.compiled is None and self._float_ok else None
-
-    def _float_step(
-        self,
-        q: np.ndarray,
-        xdot: list[float],
-        dt: float,
-        rows: list[list[float]],
-        A: list[list[float]],
-        sigma: float,
-    ) -> np.ndarray | None:
-        """:meth:`step_plain` on Python floats, from the safety stage's ``J``, ``A`` and σ.
-
-        Eq. 6 line 3 on floats, then eq. 6 line 2 by
-        :meth:`pinfollow.law.inverse.WeightedInverse.solve_floats`. Equal to :meth:`step_plain`
-        to rounding (``tests/control/test_guard_fast.py``); the bare step keeps NumPy, which is
-        faster when it has to compute ``A`` itself. ``None``, with nothing changed, where
-        the float solve does not apply (an exactly singular undamped task).
+        Raises:
+            MeasurementError: A measurement it cannot use, or one that makes a command
+                beyond the float range (:func:`~pinfollow.followers.base.finite_command`);
+                ``v_F`` is then unchanged.
         """
-        v = self.v_F.tolist()
-        if self.use_synergy:
-            a = estimate_step(self.alpha, dt)
-            v = [vi - a * (vi - xi) for vi, xi in zip(v, xdot, strict=True)]
-        hat = self.posture.velocity(q)[self._active].tolist() if self.use_nullspace else None
-        out = self.inverse.solve_floats(rows, v, hat, A, sigma, self._follower)
-        if out is None:
-            return None
-        if self.use_synergy:
-            self.v_F[:] = v
-        return np.array(out)
+        q, xdot, dt = self.check_measurement(q, xdot, dt)
+        v = self.v_F
+        if xdot is not None and self.use_synergy:
+            v = self._next_estimate(xdot, dt)
+        qdot_F = finite_command(self._command(q, v), xdot)
+        self.v_F = v
+        return qdot_F
 
-    def _command(self, q: np.ndarray) -> np.ndarray:
-        """``q̇_F = J_F# v_F + N_F q̂̇`` at ``q`` with the current estimate (eq. 6 line 2)."""
+    def _command(self, q: np.ndarray, v_F: np.ndarray) -> np.ndarray:
+        """``q̇_F = J_F# v_F + N_F q̂̇`` at ``q`` with the estimate ``v_F`` (eq. 6 line 2)."""
         J = self.kinematics.jacobian(q)
         hat = self.posture.velocity(q)[self._active] if self.use_nullspace else None
-        return self.inverse.solve(J, self.v_F, hat)[self._follower]
+        return self.inverse.solve(J, v_F, hat)[self._follower]
 
     def command_holding(self, q, J, held, held_velocity):  # noqa: D102 (see Follower)
         hat = self.posture.velocity(q)[self._active] if self.use_nullspace else None

@@ -1,9 +1,10 @@
-"""The guard's common tick gives the same runs as its plain reference (to 1e-12).
+"""The guard's common tick gives the same runs on every backend as on its reference (1e-12).
 
-Two implementations of the common tick are held to the reference
-(:meth:`pinfollow.control.guard.Guard.step_reference`): the compiled one (numba, mode
-``compiled``) and the one on Python floats that runs without it (mode ``floats``: a single
-``pinfollow run``, an install without the ``fast`` extra).
+The backend is chosen once, when the guard is built (``Guard.backend``). Two backends of
+the common tick are held to the ``reference`` one
+(:meth:`pinfollow.control.guard.Guard.step_reference`, NumPy): ``compiled`` (numba) and
+``floats`` (Python floats: a single ``pinfollow run``, an install without the ``fast``
+extra).
 """
 
 from __future__ import annotations
@@ -14,7 +15,9 @@ import numpy as np
 import pytest
 
 import pinfollow as pf
+from pinfollow.control.backends import FusedTick
 from pinfollow.control.guard import Guard
+from pinfollow.control.settings import BACKENDS
 from pinfollow.fast import kernels
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -23,7 +26,7 @@ NO_NUMBA = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba is not instal
 
 @pytest.fixture(params=[pytest.param("compiled", marks=NO_NUMBA), "floats"])
 def mode(request):
-    """The common tick under test: compiled (numba) or on Python floats."""
+    """The backend under test: compiled (numba) or floats, chosen by default as configs do."""
     previous = kernels.use_compiled(request.param == "compiled")
     yield request.param
     kernels.use_compiled(previous)
@@ -58,29 +61,27 @@ def close(a: np.ndarray, b: np.ndarray, tol: float = 1e-12) -> bool:
     return bool(same_nan.all() and np.all(np.abs(a - b) <= tol * np.maximum(1.0, np.abs(b))))
 
 
-def with_plain_guard(scenario: pf.Scenario) -> pf.Scenario:
-    """The scenario with its guard rebuilt on the plain reference path."""
+def with_reference_guard(scenario: pf.Scenario) -> pf.Scenario:
+    """The scenario with its guard rebuilt on the reference backend."""
     g = scenario.controller
-    scenario.controller = Guard(g.follower, g.settings, g.limits, g.observed, fast=False)
+    scenario.controller = Guard(g.follower, g.settings, g.limits, g.observed, backend="reference")
     return scenario
 
 
 def assert_mode(guard: Guard, mode: str) -> None:
-    """The guard takes the common tick of ``mode``."""
+    """The guard's common tick runs on the backend ``mode``."""
     assert isinstance(guard, Guard)
-    if mode == "compiled":
-        assert guard.compiled is not None
-    else:
-        assert guard.compiled is None and guard._plain_args is not None
+    assert guard.backend == mode
+    assert (guard.compiled is not None) == (mode == "compiled")
 
 
 def run_pair(config: str, overrides: dict, mode: str) -> tuple[pf.Trajectory, pf.Trajectory]:
-    """The same run with the guard's common tick of ``mode`` and with the reference only."""
+    """The same run with the guard's common tick on ``mode`` and on the reference."""
     fast = pf.load_config(ROOT / "configs" / config, overrides)
-    plain = with_plain_guard(pf.load_config(ROOT / "configs" / config, overrides))
+    ref = with_reference_guard(pf.load_config(ROOT / "configs" / config, overrides))
     assert_mode(fast.controller, mode)
-    assert plain.controller.compiled is None and plain.controller._plain_args is None
-    return pf.simulate(fast), pf.simulate(plain)
+    assert_mode(ref.controller, "reference")
+    return pf.simulate(fast), pf.simulate(ref)
 
 
 def assert_same_run(a: pf.Trajectory, b: pf.Trajectory) -> None:
@@ -108,7 +109,7 @@ def test_saturated_runs_agree(config: str, overrides: dict, mode: str) -> None:
 
 @pytest.mark.parametrize("ftype", FOLLOWERS)
 def test_runs_with_other_followers_agree(ftype: str, mode: str) -> None:
-    """Followers without a fused tick: the guard's common tick around their own step."""
+    """Followers without a plan: the guard's common tick around their own step."""
     over = {"follower.type": ftype, "limits.velocity.elbow": 0.5}
     a, b = run_pair("sagittal_reach.yaml", over, mode)
     assert_same_run(a, b)
@@ -121,14 +122,16 @@ def test_run_with_a_linear_synergy_follower_agrees(mode: str) -> None:
 
 @NO_NUMBA
 def test_the_fused_and_the_separate_tick_agree() -> None:
-    """With the follower's kernel off, the guard's kernel wraps the follower's plain step."""
+    """With the follower's kernel off, the guard's kernel wraps the follower's NumPy step."""
     cfg = ROOT / "configs" / "ur5_base_leader.yaml"
     over = {"limits.velocity.wrist_1_joint": 0.05}
     fused, separate = pf.load_config(cfg, over), pf.load_config(cfg, over)
     f, g = separate.follower, separate.controller
-    f.compiled = None  # the follower's plain step: no fused tick to offer
+    f.compiled = None  # the follower's reference step: its plan has no kernel
     separate.controller = Guard(f, g.settings, g.limits, g.observed)
-    assert separate.controller.compiled is not None and f.fused_tick() is None
+    assert separate.controller.backend == "compiled" and f.intent_plan().kernel is None
+    assert isinstance(fused.controller.compiled, FusedTick)
+    assert not isinstance(separate.controller.compiled, FusedTick)
     assert_same_run(pf.simulate(fused), pf.simulate(separate))
 
 
@@ -159,7 +162,7 @@ def faulty_stream(scenario: pf.Scenario, n: int, seed: int = 0):
         elif kind == 10:
             xdot = xdot * 1e4
         elif kind == 14:
-            q, xdot, dt = q.tolist(), list(xdot), np.float32(dt)  # other types: plain path
+            q, xdot, dt = q.tolist(), list(xdot), np.float32(dt)  # other types: the reference
         yield q, xdot, dt
 
 
@@ -168,8 +171,8 @@ def test_faulty_streams_agree_tick_by_tick(mode: str) -> None:
     over = {"guard.max_consecutive_faults": 1, "limits.velocity.elbow": 0.3}
     cfg = ROOT / "configs" / "sagittal_reach.yaml"
     fast = pf.load_config(cfg, over)
-    plain = with_plain_guard(pf.load_config(cfg, over))
-    f, p = fast.controller, plain.controller
+    ref = with_reference_guard(pf.load_config(cfg, over))
+    f, p = fast.controller, ref.controller
     assert_mode(f, mode)
     f.reset()
     p.reset()
@@ -207,10 +210,29 @@ def test_faulty_streams_agree_tick_by_tick(mode: str) -> None:
 
 
 @NO_NUMBA
-def test_the_compiled_path_can_be_required() -> None:
+def test_the_compiled_backend_can_be_required() -> None:
+    previous = kernels.use_compiled(False)  # switched off: asked for anyway
+    try:
+        scenario = pf.load_config(ROOT / "configs" / "sagittal_reach.yaml")
+        g = scenario.controller
+        assert g.backend == "floats"
+        required = Guard(g.follower, g.settings, g.limits, g.observed, backend="compiled")
+    finally:
+        kernels.use_compiled(previous)
+    assert required.backend == "compiled" and required.compiled is not None
+
+
+def test_every_backend_can_be_asked_for_by_its_one_name() -> None:
+    """The names of BACKENDS, and only they; a task of m > 3 has the reference only."""
     scenario = pf.load_config(ROOT / "configs" / "sagittal_reach.yaml")
     g = scenario.controller
-    assert Guard(g.follower, g.settings, g.limits, g.observed, fast=True).compiled is not None
+    for name in BACKENDS:
+        if name == "compiled" and not kernels.AVAILABLE:
+            continue
+        assert Guard(g.follower, g.settings, g.limits, g.observed, backend=name).backend == name
+    for wrong in ("plain", "numpy", "fast", ""):
+        with pytest.raises(pf.PinfollowError, match="backend must be one of compiled, floats"):
+            Guard(g.follower, g.settings, g.limits, g.observed, backend=wrong)
 
 
 def test_free_flyer_run_agrees(tmp_path, mode: str) -> None:
@@ -226,10 +248,10 @@ def test_free_flyer_run_agrees(tmp_path, mode: str) -> None:
         "simulation": {"dt": 0.01, "initial": {"shoulder": -2.0, "elbow": 0.5}},
     }  # fmt: skip
     fast = pf.build_scenario(cfg, base_dir=tmp_path)
-    plain = with_plain_guard(pf.build_scenario(cfg, base_dir=tmp_path))
+    ref = with_reference_guard(pf.build_scenario(cfg, base_dir=tmp_path))
     assert_mode(fast.controller, mode)
     if mode == "compiled":
         assert fast.follower.compiled.hat_mode == kernels.HAT_GIVEN
-    a, b = pf.simulate(fast), pf.simulate(plain)
+    a, b = pf.simulate(fast), pf.simulate(ref)
     assert a.info["guard"]["saturated"] > 0
     assert_same_run(a, b)

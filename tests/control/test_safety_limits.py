@@ -53,9 +53,9 @@ def test_default_runs_are_unchanged_by_the_guard():
         guarded = pf.load_config(path)
         a = pf.simulate(guarded)
         b = pf.simulate(pf.load_config(path, {"guard.enabled": False}))
-        if guarded.controller.compiled is not None:  # one kernel holds both
+        if guarded.controller.backend == "compiled":  # one kernel holds both
             np.testing.assert_array_equal(a.qdot, b.qdot)
-        else:  # the guarded tick on floats, the bare one in NumPy: equal to rounding
+        else:  # the guarded tick on floats, the bare one on the reference: to rounding
             np.testing.assert_allclose(a.qdot, b.qdot, rtol=1e-12, atol=1e-15)
         assert a.extra["sat.elbow"].sum() == 0
 

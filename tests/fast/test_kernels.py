@@ -76,7 +76,7 @@ def test_simulation_fast_equals_plain() -> None:
     fast, plain = pf.load_config(cfg), pf.load_config(cfg)
     plain.leader.compiled = None
     plain.follower.compiled = None
-    g = plain.controller  # rebuilt: the guard reads the follower's fused tick when built
+    g = plain.controller  # rebuilt: the guard reads the follower's plan when built
     plain.controller = Guard(plain.follower, g.settings, g.limits, g.observed)
     a, b = pf.simulate(fast), pf.simulate(plain)
     for name in ("q", "qdot", "x", "xdot", "v_F"):
