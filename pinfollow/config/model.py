@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError, PinfollowError, UnknownJointError
+from ..law.kinematics import check_model_size
 from ..models.attach import Attachment, parse_attachments
 from ..models.placement import parse_placement, placement_to_dict
 from ..models.robot import Robot, joint_configuration, load_robot
@@ -89,6 +90,10 @@ def build_robot(r: Reader, base: Path, with_visuals: bool) -> tuple[Robot, dict[
         if attach and ("frame" in str(exc) or "attach" in str(exc) or _names_device(exc, attach)):
             key = "model.attach"
         raise r.error(key, str(exc)) from exc
+    try:  # before any Pinocchio data is made (cubic in nv)
+        check_model_size(robot.model, f"the model of {robot.urdf_path.name}")
+    except PinfollowError as exc:
+        raise r.error("model.urdf", str(exc)) from exc
     resolved: dict[str, Any] = {
         fmt: robot.model_spec or str(robot.urdf_path),
         "package_dirs": [str((base / d).resolve()) for d in dirs_value],

@@ -1,15 +1,59 @@
-"""An agent's own view of the chain: its Pinocchio data, the task and the active columns."""
+"""An agent's own view of the chain: its Pinocchio data, the task and the active columns.
+
+Each agent owns one Pinocchio data (:class:`TaskKinematics`), and a Pinocchio data holds
+the second-order derivatives of the dynamics as four tensors of nv × nv × nv numbers,
+whatever the caller computes: about 32·nv³ bytes (:func:`data_bytes`), 0.9 GB for a chain of
+300 joints, 4.6 GB for a run that builds five of them. Models are bounded up front
+(:data:`MAX_DOF`, :func:`check_model_size`), before any data is made.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
 
+from ..errors import ModelError
 from ..fast import kernels
 from .inverse import WeightedInverse
 from .partition import JointPartition
 from .posture import Posture
 from .task import FrameTask
+
+#: The most degrees of freedom (nv) of a model an agent builds its kinematics for: a
+#: Pinocchio data of it holds about 40 MB (:func:`data_bytes`); humanoids have 30–60.
+MAX_DOF = 100
+
+
+def data_bytes(nv: int) -> int:
+    """About what one Pinocchio data of a model of ``nv`` degrees of freedom holds [bytes].
+
+    Four nv × nv × nv tensors of 8-byte floats (the second-order derivatives of the
+    dynamics), some 33 nv × nv matrices and about 43 kB per degree of freedom: fitted to
+    the resident growth of a chain's data at nv = 50, 100, 200, and held to it within 25 %
+    by ``tests/law/test_model_size.py``.
+    """
+    return 32 * nv**3 + 264 * nv**2 + 42_600 * nv
+
+
+def check_model_size(model: pin.Model, what: str = "the model") -> None:
+    """Refuse a model of more than :data:`MAX_DOF` degrees of freedom, before any data is made.
+
+    A URDF of 60 kB can describe a chain of 300 joints, whose Pinocchio data alone would
+    take 0.9 GB per agent (cubic in nv); refused here with what it would cost instead.
+
+    Raises:
+        ModelError: ``model.nv > MAX_DOF``.
+    """
+    nv = int(model.nv)
+    if nv <= MAX_DOF:
+        return
+    raise ModelError(
+        f"{what} has {nv} degrees of freedom (nv), more than the {MAX_DOF} pinfollow "
+        f"builds agents for: each agent's Pinocchio data grows as nv³ "
+        f"(about {data_bytes(nv) / 1e6:,.0f} MB each here, {data_bytes(MAX_DOF) / 1e6:.0f} MB "
+        f"at {MAX_DOF}). Remove the joints the run does not move with `model.locked` "
+        "(they are held at a value), or load a URDF of the chain the task needs"
+    )
 
 
 def compiled_plan(
@@ -73,6 +117,10 @@ class TaskKinematics:
 
     Each agent owns one (its own ``pin.Data``), as the follower would on hardware.
 
+    Raises:
+        ModelError: The model has more than :data:`MAX_DOF` degrees of freedom
+            (:func:`check_model_size`).
+
     Args:
         model: The Pinocchio model.
         partition: Leader and follower joints; ``J``'s columns are ``partition.active_idx``.
@@ -80,6 +128,7 @@ class TaskKinematics:
     """
 
     def __init__(self, model: pin.Model, partition: JointPartition, task: FrameTask):
+        check_model_size(model)
         self.model = model
         self.data = model.createData()
         self.partition = partition

@@ -28,6 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..models.coupling import mimic_of, source_of
+from .kinematics import check_model_size
 
 #: Joint types that only rotate about a point fixed in their parent (Pinocchio names).
 _ROTATING = ("JointModelSpherical", "JointModelSphericalZYX", "JointModelUniversal")
@@ -103,6 +104,7 @@ def reach_bound(
     Returns:
         The bound (``radius`` 0 and the frame's position when nothing moves it).
     """
+    check_model_size(model)
     data = model.createData()
     pin.framesForwardKinematics(model, data, np.asarray(q0, dtype=float))
     frame_pos = np.array(data.oMf[frame_id].translation)
