@@ -469,7 +469,7 @@ class Guard(Controller):
             self._conditioning(J, rec)
             if xdot_ok and xdot is not None:
                 bound = self._task_speed_bound(J)
-                speed = math.sqrt(float(xdot.dot(xdot)))
+                speed = math.hypot(*xdot.tolist())  # no overflow before the square root
                 if speed > bound:
                     faults |= FAULT_XDOT
                     xdot_ok = False

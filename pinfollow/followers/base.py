@@ -96,9 +96,10 @@ def as_vector(name: str, value: Any, size: int) -> np.ndarray:
 def finite_command(u: np.ndarray, xdot: Any) -> np.ndarray:
     """``u`` when every entry is finite; a command beyond the float range is refused.
 
-    A finite but huge measurement (``ẋ = [1.7e308, 1.7e308]``, a ``dt`` of 1e-300 under a
-    finite difference) can make a command that no float holds; the tick is then refused
-    rather than a NaN or an infinity commanded.
+    A finite but huge input (``ẋ = [1.7e308, 1.7e308]``, a finite difference over a ``dt``
+    of 1e-320 s, a target of 1e308) can make a command that no float holds, or whose
+    computation overflows; the tick is then refused rather than a NaN or an infinity
+    commanded.
 
     Raises:
         MeasurementError: Some entry of ``u`` is not finite.
@@ -107,7 +108,7 @@ def finite_command(u: np.ndarray, xdot: Any) -> np.ndarray:
         return u
     shown = "" if xdot is None else f" (xdot = {np.asarray(xdot).tolist()})"
     raise MeasurementError(
-        f"the measurements{shown} give a command beyond the float range: the tick is "
+        f"this tick's inputs{shown} give a command beyond the float range: the tick is "
         "refused, the follower's state unchanged"
     )
 

@@ -15,7 +15,7 @@ from ..law.kinematics import compiled_plan
 from ..law.partition import JointPartition
 from ..law.posture import Posture
 from ..law.task import FrameTask, task_velocity
-from .base import Follower
+from .base import Follower, finite_command
 
 if TYPE_CHECKING:
     from typing_extensions import Self
@@ -95,11 +95,11 @@ class CentralizedFollower(Follower):
                 self.compiled, self.posture, q, self.target, self.gain, self.v_F
             )
             if out is not None:
-                return out
+                return finite_command(out, xdot)  # a target of 1e308 overflows
         x, J = self.kinematics.evaluate(q)
         self.v_F = task_velocity(x, self.target, self.gain)
         hat = self.posture.velocity(q)[self._active]
-        return self.inverse.solve(J, self.v_F, hat)[self._follower]
+        return finite_command(self.inverse.solve(J, self.v_F, hat)[self._follower], xdot)
 
     def command_holding(self, q, J, held, held_velocity):  # noqa: D102 (see Follower)
         hat = self.posture.velocity(q)[self._active]

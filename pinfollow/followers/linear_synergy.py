@@ -14,7 +14,7 @@ from ..errors import PinfollowError, suggest
 from ..law.partition import JointPartition
 from ..law.posture import Posture
 from ..law.task import FrameTask
-from .base import Follower
+from .base import Follower, finite_command
 
 if TYPE_CHECKING:
     from typing_extensions import Self
@@ -84,8 +84,9 @@ class LinearSynergyFollower(Follower):
             qdot_L = pin.difference(self.model, self._q_prev, q)[self.partition.leader_idx] / dt
         else:
             qdot_L = np.zeros(self.partition.n_leader)
+        qdot_F = finite_command(self.synergy @ qdot_L, xdot)  # a dt of 1e-320 s overflows
         self._q_prev = np.array(q, dtype=float)
-        return self.synergy @ qdot_L
+        return qdot_F
 
 
 def synergy_matrix(ctx: AgentContext, spec: Mapping[str, Any]) -> np.ndarray:

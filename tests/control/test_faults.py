@@ -11,7 +11,15 @@ import pytest
 
 import pinfollow as pf
 from pinfollow import cli
-from pinfollow.control.guard import FAULT_DROPPED, FAULT_DT, FAULT_Q, FAULT_XDOT
+from pinfollow.control.guard import (
+    FAULT_COMMAND,
+    FAULT_DROPPED,
+    FAULT_DT,
+    FAULT_Q,
+    FAULT_XDOT,
+    Guard,
+)
+from pinfollow.fast import kernels
 from pinfollow.sim.noise import MeasurementModel, estimate_noise_gain
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -124,6 +132,64 @@ def test_wrong_sizes_raise_at_once():
         g.step(Q0, np.zeros(3), 0.02)
     with pytest.raises(pf.MeasurementError, match="q must be 3 numbers"):
         g.step("not a configuration", None, 0.02)
+
+
+NOT_REAL = [
+    ("q of booleans", [True, False, True], None),
+    ("q a boolean array", np.array([True, False, True]), None),
+    ("q with a boolean among numbers", [True, -2.7, 0.5], None),
+    ("q a masked array", np.ma.array(Q0, mask=[False, True, False]), None),
+    ("q a masked array, nothing masked", np.ma.array(Q0), None),
+    ("xdot of booleans", Q0, [True, False]),
+    ("xdot a masked array", Q0, np.ma.array([0.1, 0.05], mask=[True, False])),
+]
+
+
+@pytest.mark.parametrize(("q", "xdot"), [c[1:] for c in NOT_REAL], ids=[c[0] for c in NOT_REAL])
+@pytest.mark.parametrize("backend", ["compiled", "floats", "reference"])
+def test_booleans_and_masked_arrays_are_refused_at_once_as_the_bare_follower_does(q, xdot, backend):
+    """Issue 19.15: NumPy reads booleans as 0/1 and drops a mask; neither is a measurement."""
+    if backend == "compiled" and not kernels.AVAILABLE:
+        pytest.skip("numba is not installed")
+    g0 = warmed()
+    g = Guard(g0.follower, g0.settings, g0.limits, g0.observed, backend=backend)
+    g.step(Q0, None, 0.02)
+    g.step(Q0, np.array([0.1, 0.05]), 0.02)
+    v, counts = g.v_F.copy(), g.summary()
+    name = "q" if xdot is None else "xdot"
+    with pytest.raises(pf.MeasurementError, match=f"{name} must be . numbers"):
+        g.step(q, np.array([0.1, 0.05]) if xdot is None else xdot, 0.02)
+    np.testing.assert_array_equal(g.v_F, v)
+    assert g.summary() == counts  # not a fault: refused at once
+    with pytest.raises(pf.MeasurementError, match=f"{name} must be . finite numbers"):
+        g.follower.step(q, np.array([0.1, 0.05]) if xdot is None else xdot, 0.02)
+
+
+@pytest.mark.parametrize("backend", ["compiled", "floats", "reference"])
+def test_a_command_the_follower_refuses_is_a_command_fault_with_the_estimate_held(backend):
+    """ẋ = [1.7e308, 1.7e308] with no bound on ‖ẋ‖: never NaN or inf, zero and held."""
+    if backend == "compiled" and not kernels.AVAILABLE:
+        pytest.skip("numba is not installed")
+    g0 = warmed()
+    g = Guard(g0.follower, g0.settings, g0.limits, None, backend=backend)  # no ẋ bound
+    g.step(Q0, None, 0.02)
+    g.step(Q0, np.array([0.1, 0.05]), 0.02)
+    refused = 0
+    for k in range(60):
+        xdot = np.array([1.7e308, 1.7e308 * (-1) ** (k // 20)])
+        v = g.v_F.copy()
+        u = g.step(Q0, xdot, 0.02)
+        assert np.all(np.isfinite(u)) and np.all(np.isfinite(g.v_F))
+        if fault_bits(g) & FAULT_COMMAND:
+            refused += 1
+            np.testing.assert_array_equal(u, [0.0])
+            np.testing.assert_array_equal(g.v_F, v)
+            assert "the follower refused the tick" in g.last_fault
+            assert "beyond the float range" in g.last_fault
+        if refused >= 4:
+            break
+        g.step(Q0, np.array([0.1, 0.05]), 0.02)  # a good tick between: the count restarts
+    assert refused >= 4 and g.summary()["command"] == refused
 
 
 def test_a_late_tick_cannot_make_the_estimate_overshoot():

@@ -117,7 +117,7 @@ def test_measurements_that_are_not_finite_real_vectors_are_refused(ftype, q, xdo
     np.testing.assert_array_equal(f.v_F, before)
 
 
-@pytest.mark.parametrize("fast", [True, False], ids=["compiled", "plain"])
+@pytest.mark.parametrize("fast", [True, False], ids=["compiled", "reference"])
 def test_fifty_ticks_of_one_second_stay_bounded(fast):
     """The issue's example: α = 10, dt = 1 s; explicit Euler alone grows by |1 − α·dt| = 9 a tick."""
     f = bare(fast=fast)
@@ -192,3 +192,81 @@ def test_bare_and_guarded_cap_a_late_tick_the_same_way():
     np.testing.assert_array_equal(guarded.v_F, alone.v_F)
     np.testing.assert_allclose(guarded.v_F, 2 * XDOT, rtol=0, atol=1e-15)
     np.testing.assert_allclose(u, w, rtol=1e-12, atol=1e-15)  # floats or NumPy: to rounding
+
+
+MASKED = [
+    ("q masked", (np.ma.array(Q, mask=[False, True, False]), XDOT), "q must be 3 finite numbers"),
+    ("q masked, nothing masked", (np.ma.array(Q), XDOT), "q must be 3 finite numbers"),
+    ("xdot masked", (Q, np.ma.array(XDOT, mask=[True, False])), "xdot must be 2 finite numbers"),
+    ("q with a boolean", ([True, -2.5, 0.6], XDOT), "q must be 3 finite numbers"),
+    ("xdot with a numpy boolean", (Q, (np.bool_(True), 0.0)), "xdot must be 2 finite numbers"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("ftype", FOLLOWERS)
+@pytest.mark.parametrize(("q", "xdot", "text"), [c[1] + (c[2],) for c in MASKED],
+                         ids=[c[0] for c in MASKED])  # fmt: skip
+def test_masked_arrays_and_booleans_among_numbers_are_refused(ftype, q, xdot, text):
+    """Issue 19.15: ``np.asarray`` drops a mask and reads True as 1.0; neither is a reading."""
+    f = bare(ftype)
+    f.set_target(np.array([0.5, 0.5]))
+    f.step(Q, XDOT, 0.01)
+    before = f.v_F.copy()
+    with pytest.raises(pf.MeasurementError, match=text):
+        f.step(q, xdot, 0.01)
+    np.testing.assert_array_equal(f.v_F, before)
+
+
+HUGE = 1.7e308
+FINITE = st.floats(allow_nan=False, allow_infinity=False)
+
+
+@pytest.mark.parametrize("fast", [True, False], ids=["compiled", "reference"])
+@pytest.mark.parametrize("ftype", ["intent-filter", "synergy-only"])
+def test_the_issue_s_huge_xdot_gives_a_finite_command_or_a_refused_tick(ftype, fast):
+    """ẋ = [1.7e308, 1.7e308] (and with signs mixed): before, NaN then −inf."""
+    for signs in ((1, 1), (1, -1), (-1, -1)):
+        f = bare(ftype, fast=fast)
+        f.step(Q, None, 0.01)
+        refused = 0
+        for _ in range(80):
+            before = f.v_F.copy()
+            try:
+                u = f.step(Q, np.array(signs) * HUGE, 0.01)
+            except pf.MeasurementError as exc:
+                assert "beyond the float range" in str(exc)
+                np.testing.assert_array_equal(f.v_F, before)
+                refused += 1
+                continue
+            assert np.all(np.isfinite(u))
+            assert np.all(np.isfinite(f.v_F))
+        assert refused > 0  # the estimate grows to ẋ; its command leaves the float range
+        assert np.all(np.isfinite(f.step(Q, XDOT, 0.01)))  # and the follower goes on
+
+
+@pytest.mark.parametrize("fast", [True, False], ids=["compiled", "reference"])
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.tuples(FINITE, FINITE, st.floats(1e-300, 1e300)), min_size=1, max_size=20))
+def test_any_finite_input_gives_a_finite_command_or_a_refused_tick(fast, ticks):
+    """The bounded command holds for every finite input, bare (no guard to bound ‖ẋ‖)."""
+    f = PAIR[0] if fast else PAIR[1]
+    f.reset()
+    f.step(Q, None, 0.01)
+    for x0, x1, dt in ticks:
+        before = f.v_F.copy()
+        try:
+            u = f.step(Q, np.array([x0, x1]), dt)
+        except pf.MeasurementError as exc:
+            assert "beyond the float range" in str(exc)
+            np.testing.assert_array_equal(f.v_F, before)
+            continue
+        assert np.all(np.isfinite(u)) and np.all(np.isfinite(f.v_F))
+
+
+def test_a_linear_synergy_at_a_tick_of_1e_320_s_refuses_instead_of_inf():
+    f = bare("linear-synergy")
+    f.step(Q, None, 0.01)
+    with pytest.raises(pf.MeasurementError, match="beyond the float range"):
+        f.step(Q + np.array([0.0, 0.1, 0.0]), XDOT, 1e-320)  # 0.1 rad / 1e-320 s: inf
+    u = f.step(Q + np.array([0.0, 0.1, 0.0]), XDOT, 0.01)  # the refused tick left no trace
+    np.testing.assert_allclose(u, [0.1 / 0.01], rtol=1e-12)
