@@ -14,10 +14,12 @@ Figures (median over >= 2000 calls after warm-up, timed in batches of 20 calls):
   guarded    the same behind the safety stage the configs put around it
              (scenario.controller, a pinfollow.control.guard.Guard: measurement checks, joint
              limits, conditioning records)
-  plain      the follower step without the compiled kernels (plain NumPy reference)
+  reference  the follower step without the compiled kernels (its NumPy reference,
+             IntentFilterFollower.step_reference)
   loop       one whole simulated step (leader + follower + integrate + record)
-  plain loop the same on the plain path (kernels.use_compiled(False): a single
-             `pinfollow run`, or an install without numba)
+  floats loop the same with the kernels off (kernels.use_compiled(False): a single
+             `pinfollow run`, or an install without numba): the guard's tick on its
+             `floats` backend, the leader on NumPy
   pink       pink's solve_ik (daqp) on the same robot: frame position + posture tasks
   trial      CPU time of a 168 s experiment trial (8400 steps at 50 Hz), 3-link arm
 """
@@ -103,14 +105,14 @@ def bench_model(name: str, path: Path, calls: int) -> dict[str, dict[str, float]
         q, xdot = sample()
         guarded.step(q, xdot, dt)
 
-    def follower_plain() -> None:
+    def follower_reference() -> None:
         q, xdot = sample()
-        follower.step_plain(q, xdot, dt)
+        follower.step_reference(q, xdot, dt)
 
     out = {
         "baseline": time_calls(baseline, calls),
         "follower": time_calls(follower_step, calls),
-        "plain": time_calls(follower_plain, calls),
+        "reference": time_calls(follower_reference, calls),
     }
     if isinstance(guarded, Guard):  # the config's safety stage is on
         guarded.reset()
@@ -126,19 +128,19 @@ def bench_model(name: str, path: Path, calls: int) -> dict[str, dict[str, float]
         traj = pf.simulate(short)
         runs.append((time.perf_counter_ns() - t0) / len(traj) / 1e3)
     out["loop"] = {"median_us": statistics.median(runs), "p95_us": max(runs)}
-    # the same on the plain path (a single `pinfollow run`: no numba)
+    # the same with the kernels off (a single `pinfollow run`: the guard's floats backend)
     previous = kernels.use_compiled(False)
     try:
-        plain = pf.load_config(path, {"simulation.duration": calls * scenario.dt})
-        pf.simulate(plain)
+        floats = pf.load_config(path, {"simulation.duration": calls * scenario.dt})
+        pf.simulate(floats)
         runs = []
         for _ in range(5):
             t0 = time.perf_counter_ns()
-            traj = pf.simulate(plain)
+            traj = pf.simulate(floats)
             runs.append((time.perf_counter_ns() - t0) / len(traj) / 1e3)
     finally:
         kernels.use_compiled(previous)
-    out["plain_loop"] = {"median_us": statistics.median(runs), "p95_us": max(runs)}
+    out["floats_loop"] = {"median_us": statistics.median(runs), "p95_us": max(runs)}
 
     pink_time = bench_pink(scenario, samples, calls)
     if pink_time is not None:
@@ -219,7 +221,7 @@ def report(results: dict) -> str:
         "machine: " + ", ".join(f"{k} {v}" for k, v in results["machine"].items()),
         "",
         "| model | baseline FK+J [µs] | follower step [µs] (× baseline) | guarded step [µs] (×) "
-        "| plain NumPy step [µs] (×) | whole loop step [µs] (×) | plain loop step [µs] (×) "
+        "| reference NumPy step [µs] (×) | whole loop step [µs] (×) | floats loop step [µs] (×) "
         "| pink solve_ik [µs] (pink / follower) |",
         "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
@@ -237,8 +239,8 @@ def report(results: dict) -> str:
             p = r["pink"]["median_us"]
             pink_cell = f"{p:.1f} ({p / r['follower']['median_us']:.0f}× slower)"
         lines.append(
-            f"| {name} | {base:.2f} | {cell('follower')} | {cell('guarded')} | {cell('plain')} "
-            f"| {cell('loop')} | {cell('plain_loop')} | {pink_cell} |"
+            f"| {name} | {base:.2f} | {cell('follower')} | {cell('guarded')} "
+            f"| {cell('reference')} | {cell('loop')} | {cell('floats_loop')} | {pink_cell} |"
         )
     t = results["trial"]
     lines += [
@@ -249,18 +251,24 @@ def report(results: dict) -> str:
     return "\n".join(lines)
 
 
+#: Figures saved under their former names (before the backends were named once).
+FORMER_NAMES = {"plain": "reference", "plain_loop": "floats_loop"}
+
+
 def compare(a_path: str, b_path: str) -> str:
-    """Side-by-side ratios of two saved runs (b relative to a)."""
+    """Side-by-side ratios of two saved runs (b relative to a), also of former names."""
     a, b = json.loads(Path(a_path).read_text()), json.loads(Path(b_path).read_text())
-    lines = [f"{'model':18s} {'figure':10s} {'a [µs]':>10s} {'b [µs]':>10s} {'b/a':>6s}"]
+    lines = [f"{'model':18s} {'figure':11s} {'a [µs]':>10s} {'b [µs]':>10s} {'b/a':>6s}"]
     for name in a["models"]:
         if name not in b["models"]:
             continue
-        for key, ra in a["models"][name].items():
-            rb = b["models"][name].get(key)
+        figures_b = {FORMER_NAMES.get(k, k): v for k, v in b["models"][name].items()}
+        for key_a, ra in a["models"][name].items():
+            key = FORMER_NAMES.get(key_a, key_a)
+            rb = figures_b.get(key)
             if rb:
                 va, vb = ra["median_us"], rb["median_us"]
-                lines.append(f"{name:18s} {key:10s} {va:10.2f} {vb:10.2f} {vb / va:6.2f}")
+                lines.append(f"{name:18s} {key:11s} {va:10.2f} {vb:10.2f} {vb / va:6.2f}")
     return "\n".join(lines)
 
 

@@ -1,8 +1,8 @@
 """Compiled kernels of the hot path (optional: used when numba is installed).
 
 The follower's tick is a handful of operations on arrays of at most 3 × n entries, where
-NumPy's per-call overhead dominates. These kernels do the same arithmetic as the plain
-code of :mod:`pinfollow.law.inverse` and :mod:`pinfollow.followers` in one compiled call:
+NumPy's per-call overhead dominates. These kernels do the same arithmetic as the NumPy
+reference code of :mod:`pinfollow.law.inverse` and :mod:`pinfollow.followers` in one compiled call:
 
 * :func:`solve_task` — eq. 4 with diagonal positive weights, ``q̇ = q̂̇ + W⁻¹Jᵀ y``,
   ``(JW⁻¹Jᵀ + λ²I) y = v − J q̂̇`` (λ² from :class:`~pinfollow.law.inverse.Damping`);
@@ -24,12 +24,12 @@ asks for its compiled tick (:func:`enabled`), which imports numba and compiles t
 loads them from numba's on-disk cache). Whether agents ask is one process-wide switch,
 :func:`use_compiled`: on by default (a sweep, an experiment, a real-time loop — anything
 that runs many ticks), turned off by ``pinfollow run``, ``check`` and ``view`` (one run of
-a few thousand steps is faster on the plain path than numba's import and cache load, and
+a few thousand steps is faster without the kernels than numba's import and cache load, and
 much faster than a first compile). ``PINFOLLOW_NO_JIT=1`` turns the kernels off for the
 whole process. Where numba has no writable cache folder (a read-only installation and no
 writable home, as in many containers), the kernels are compiled in memory instead.
 
-The plain code is the reference; ``tests/fast/test_kernels.py`` (``tests/control/test_guard_fast.py``
+The NumPy code is the reference; ``tests/fast/test_kernels.py`` (``tests/control/test_guard_fast.py``
 for the guard) checks that both give the same numbers to 1e-12.
 
 This module depends on NumPy (and numba) only: its callers hand it plain arrays.
@@ -76,7 +76,7 @@ def use_compiled(flag: bool) -> bool:
 
     Agents built with ``fast=None`` (the default) follow this switch; ``fast=True`` asks for
     the kernels anyway. ``pinfollow run``, ``check`` and ``view`` switch it off (a single
-    run takes the plain path); sweeps, experiments and the Python API leave it on.
+    run runs without the kernels); sweeps, experiments and the Python API leave it on.
 
     Returns:
         The switch as it was (to put it back).
@@ -106,7 +106,7 @@ def load() -> bool:
 
     Returns:
         ``True`` when the kernels are compiled; ``False`` without numba, with
-        ``PINFOLLOW_NO_JIT`` set, or when numba cannot be imported (the plain path then
+        ``PINFOLLOW_NO_JIT`` set, or when numba cannot be imported (the NumPy reference then
         runs; :func:`status` says why).
     """
     global _loaded, _how
@@ -125,7 +125,7 @@ def load() -> bool:
             return False
         try:
             import numba
-        except Exception as exc:  # a broken numba install: the plain path runs
+        except Exception as exc:  # a broken numba install: the reference runs
             _loaded = False
             _how = f"plain NumPy (numba cannot be imported: {type(exc).__name__}: {exc})"
             return False
@@ -694,7 +694,7 @@ def pack_guard(
 
 #: Results of the guard kernels (low 3 bits) and flags (near-singular leader, task).
 GUARD_OK = 0
-GUARD_SLOW = 1  # a fault or an unusual input: nothing was changed, the plain path decides
+GUARD_SLOW = 1  # a fault or an unusual input: nothing was changed, the reference decides
 GUARD_INNER = 2  # the compiled follower tick declined: the follower's own step redoes it
 GUARD_BAD_COMMAND = 3  # the command is not finite
 GUARD_OVER = 4  # the command leaves [lo, hi]: saturation
@@ -746,7 +746,7 @@ def guard_measure(J6: np.ndarray, q: np.ndarray, xdot: np.ndarray, dt: float, gf
     A_L = gf[gi[GI_A_L] : gi[GI_A_L] + m * m].reshape((m, m))
     A = gf[gi[GI_A] : gi[GI_A] + m * m].reshape((m, m))
     # J_L W_L⁻¹ J_Lᵀ and J W⁻¹ Jᵀ (J = J6[rows][:, cols]), accumulated as (J_ij w_j) J_kj
-    # like the plain code
+    # like the reference
     for i in range(m):
         for k in range(i, m):
             acc = 0.0

@@ -2,7 +2,7 @@
 
 A task Jacobian has m ≤ 3 rows and a handful of columns. On arrays that small NumPy's cost
 is its per-call overhead (about half a microsecond a call, a tick makes dozens), while an
-operation on Python floats costs tens of nanoseconds; so the plain path (no numba: a single
+operation on Python floats costs tens of nanoseconds; so the ``floats`` backend (no numba: a single
 ``pinfollow run``, or an install without the ``fast`` extra) does its small sums, its
 eigenvalue and its SPD solve here, on lists (``J.tolist()``):
 

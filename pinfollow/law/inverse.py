@@ -192,7 +192,8 @@ class WeightedInverse:
         For a task of m ≤ 3 rows when :attr:`floats_apply` (every weight positive and
         finite): ``r = v − J q̂̇``, ``(A + λ²I) y = r``, ``q̇ = q̂̇ + W⁻¹ Jᵀ y``, the arithmetic
         of :meth:`solve` (equal to it to rounding, ``tests/control/test_guard_fast.py``), for a
-        caller that has ``J``, ``A`` and σ on floats already (the safety stage's plain tick).
+        caller that has ``J``, ``A`` and σ on floats already (the safety stage's ``floats``
+        backend, :meth:`pinfollow.followers.plan.IntentPlan.tick_floats`).
 
         Args:
             rows: The m rows of ``J`` (m × n).

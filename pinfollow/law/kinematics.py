@@ -167,7 +167,7 @@ class TaskKinematics:
 
         ``v`` receives ``v = −γ (x − x_d)``. Returns the agent's velocities (a new array),
         or ``None`` where the kernel declines (an exactly singular, undamped task): the
-        caller then takes its plain path.
+        caller then takes its reference (NumPy) path.
         """
         J6 = pin.computeFrameJacobian(
             self.model, self.data, q, self.task.frame_id, pin.LOCAL_WORLD_ALIGNED
