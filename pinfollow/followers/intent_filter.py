@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
@@ -262,9 +263,11 @@ class IntentFilterFollower(Follower):
         """
         q, xdot, dt = self.check_measurement(q, xdot, dt)
         v = self.v_F
-        if xdot is not None and self.use_synergy:
-            v = self._next_estimate(xdot, dt)
-        qdot_F = finite_command(self._command(q, v), xdot)
+        if xdot is not None and self.use_synergy:  # eq. 6 line 3, as _next_estimate
+            v = v - estimate_step(self.alpha, dt) * (v - xdot)
+        qdot_F = self._command(q, v)
+        if not math.isfinite(sum(qdot_F.tolist())):  # a sum is finite only if every term is
+            qdot_F = finite_command(qdot_F, xdot)
         self.v_F = v
         return qdot_F
 
