@@ -7,6 +7,7 @@ model (the least a follower step has to do).
     python scripts/bench_step.py                       # print the table
     python scripts/bench_step.py --save out.json       # also save the figures
     python scripts/bench_step.py --compare a.json b.json
+    python scripts/bench_step.py --from docs/bench_step.json --blocks DIR   # the docs' tables
 
 Figures (median over >= 2000 calls after warm-up, timed in batches of 20 calls):
   follower   one follower step: measurements in, joint velocities out, estimate updated
@@ -19,7 +20,13 @@ Figures (median over >= 2000 calls after warm-up, timed in batches of 20 calls):
   plain loop the same on the plain path (kernels.use_compiled(False): a single
              `pinfollow run`, or an install without numba)
   pink       pink's solve_ik (daqp) on the same robot: frame position + posture tasks
-  trial      CPU time of a 168 s experiment trial (8400 steps at 50 Hz), 3-link arm
+  trials     CPU time of a 168 s trial at 50 Hz (8400 steps) on the 3-link arm: the paper's
+             leader (configs/sagittal_reach.yaml) and an experiment trial with a simulated
+             participant (configs/experiment_3link.yaml, the PC condition)
+
+docs/bench_step.json holds the figures that README.md and docs/performance.md quote
+(`--save docs/bench_step.json`); `--from` renders those tables from it
+(scripts/docblocks.py checks that the pages show them).
 """
 
 from __future__ import annotations
@@ -179,18 +186,80 @@ def bench_pink(scenario: pf.Scenario, samples: list, calls: int) -> dict[str, fl
     return time_calls(pink_step, min(calls, 2000), warmup=50)
 
 
-def bench_trial() -> dict[str, float]:
-    """CPU time of a 168 s trial at 50 Hz (8400 steps) on the 3-link arm, section V settings."""
-    cfg = ROOT / "configs" / "sagittal_reach.yaml"
-    over = {"simulation.dt": 0.02, "simulation.duration": 168.0}
+#: The trials timed: name → (config, overrides).
+TRIALS = {
+    "paper leader (configs/sagittal_reach.yaml)": (
+        "sagittal_reach.yaml",
+        {"simulation.dt": 0.02, "simulation.duration": 168.0},
+    ),
+    "experiment trial (configs/experiment_3link.yaml, PC, simulated participant)": (
+        "experiment_3link.yaml",
+        {},
+    ),
+}
+
+
+def bench_trial(config: str, over: dict) -> dict[str, float]:
+    """CPU time of one 168 s trial (median of 5 after a short warm-up run)."""
+    cfg = ROOT / "configs" / config
     scenario = pf.load_config(cfg, over)
-    pf.simulate(pf.load_config(cfg, {"simulation.dt": 0.02, "simulation.duration": 1.0}))
+    pf.simulate(pf.load_config(cfg, {**over, "simulation.duration": 1.0}))
     cpu = []
     for _ in range(5):
         t0 = time.process_time()
         traj = pf.simulate(scenario)
         cpu.append(time.process_time() - t0)
-    return {"steps": float(len(traj) - 1), "cpu_s": statistics.median(cpu), "cpu_s_max": max(cpu)}
+    return {
+        "steps": float(len(traj) - 1),
+        "duration_s": float(traj.t[-1]),
+        "cpu_s": statistics.median(cpu),
+        "cpu_s_max": max(cpu),
+    }
+
+
+def trial_lines(results: dict) -> list[str]:
+    """One line per timed trial."""
+    return [
+        f"168 s {name}, {t['steps']:.0f} steps: {t['cpu_s']:.3f} s CPU "
+        f"(median of 5; max {t['cpu_s_max']:.3f} s)"
+        for name, t in results["trials"].items()
+    ]
+
+
+def readme_table(results: dict) -> str:
+    """README.md's table: follower, guarded and whole step, pink, as µs (× baseline)."""
+    lines = [
+        "| model | follower step | guarded step | whole simulated step | pink `solve_ik` |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    for name, r in results["models"].items():
+        base = r["baseline"]["median_us"]
+
+        def cell(key: str, r: dict = r, base: float = base, digits: int = 1) -> str:
+            v = r[key]["median_us"]
+            return f"{v:.{digits}f} µs ({v / base:.1f}×)"
+
+        pink = "—"
+        if "pink" in r:
+            p = r["pink"]["median_us"]
+            pink = f"{p:.0f} µs ({p / r['follower']['median_us']:.0f}× the follower step)"
+        lines.append(
+            f"| {name} | {cell('follower')} | {cell('guarded')} | {cell('loop')} | {pink} |"
+        )
+    return "\n".join(lines)
+
+
+def blocks(results: dict) -> dict[str, str]:
+    """The blocks of README.md and docs/performance.md (scripts/docblocks.py)."""
+    m = results["machine"]
+    machine_line = f"{m['cpu']}, {m['cores']} cores, Python {m['python']}, kernels {m['kernels']}"
+    return {
+        "readme": readme_table(results)
+        + "\n\n"
+        + "\n".join(f"- {line}" for line in trial_lines(results))
+        + f"\n\n(measured on {machine_line})",
+        "performance": "```\n" + report(results) + "\n```",
+    }
 
 
 def machine() -> dict[str, str]:
@@ -240,12 +309,7 @@ def report(results: dict) -> str:
             f"| {name} | {base:.2f} | {cell('follower')} | {cell('guarded')} | {cell('plain')} "
             f"| {cell('loop')} | {cell('plain_loop')} | {pink_cell} |"
         )
-    t = results["trial"]
-    lines += [
-        "",
-        f"168 s experiment trial ({t['steps']:.0f} steps at 50 Hz, 3-link): "
-        f"{t['cpu_s']:.3f} s CPU (median of 5; max {t['cpu_s_max']:.3f} s)",
-    ]
+    lines += ["", *trial_lines(results)]
     return "\n".join(lines)
 
 
@@ -273,14 +337,22 @@ def main() -> int:
     parser.add_argument("--save", metavar="FILE", help="save the figures as JSON")
     parser.add_argument("--compare", nargs=2, metavar=("A", "B"), help="compare two saved runs")
     parser.add_argument("--models", nargs="*", choices=list(MODELS), help="only these models")
+    parser.add_argument("--from", dest="saved", metavar="FILE", help="report saved figures")
+    parser.add_argument("--blocks", metavar="DIR", help="with --from: the docs' blocks as JSON")
     args = parser.parse_args()
+    if args.saved:
+        saved = json.loads(Path(args.saved).read_text())
+        print(json.dumps(blocks(saved), ensure_ascii=False) if args.blocks else report(saved))
+        return 0
+    if args.blocks:
+        parser.error("--blocks renders saved figures: give --from FILE")
     if args.compare:
         print(compare(*args.compare))
         return 0
     results: dict = {"machine": {}, "models": {}}
     for name in args.models or MODELS:
         results["models"][name] = bench_model(name, MODELS[name], args.calls)
-    results["trial"] = bench_trial()
+    results["trials"] = {name: bench_trial(*TRIALS[name]) for name in TRIALS}
     results["machine"] = machine()  # after the runs: how the kernels ran
     print(report(results))
     if args.save:

@@ -41,11 +41,28 @@ COMMANDS = (
 )  # fmt: skip
 
 
+def version_line() -> str:
+    """``pinfollow X.Y.Z (Pinocchio A.B.C, Python D.E.F)``: what a bug report needs first."""
+    import platform
+    from importlib.metadata import PackageNotFoundError, version
+
+    from .. import __version__
+
+    try:
+        pin = version("pin")
+    except PackageNotFoundError:  # Pinocchio built from source, not from the wheel
+        pin = "not from the pin wheel"
+    return f"pinfollow {__version__} (Pinocchio {pin}, Python {platform.python_version()})"
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``pinfollow``."""
     parser = argparse.ArgumentParser(
         prog="pinfollow",
         description="Intent-aware leader-follower control of redundant chains (ICRA 2021).",
+    )
+    parser.add_argument(
+        "--version", action="version", version=version_line(), help="print the version and exit"
     )
     add_debug(parser)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")

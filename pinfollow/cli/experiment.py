@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..batch.options import add_scheduler_options
@@ -11,6 +12,7 @@ from .common import (
     add_jobs,
     add_keep_trajectories,
     add_overrides,
+    config_path,
     jobs_of,
     parse_pairs,
     where,
@@ -39,7 +41,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_overrides(exp)
     add_jobs(exp)
     add_scheduler_options(exp)
-    exp.add_argument("--out", required=True, help="output folder")
+    exp.add_argument("--out", help="output folder (default: runs/<config name>-experiment)")
     add_keep_trajectories(exp)
     exp.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_debug(exp)
@@ -58,6 +60,9 @@ def cmd_experiment(args: argparse.Namespace) -> int:
             if args.config
             else "pinfollow experiment needs a CONFIG, or --from DIR of recorded sessions"
         )
+    if args.out is None:  # like run's runs/<config name>
+        name = Path(args.sessions).name if args.sessions else config_path(args.config).stem
+        args.out = str(Path("runs") / f"{name}-experiment")
     if args.sessions is not None:
         res = sessions_experiment(args.sessions, args.out)
         who = sorted({r["participant"] for r in res.rows})

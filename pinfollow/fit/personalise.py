@@ -26,6 +26,7 @@ from ..batch.sweep.execute import RunSpec
 from ..batch.sweep.execute import warm_up as warm_up_run
 from ..errors import ConfigError, PinfollowError, RecordingError, suggest
 from ..models.bundled import resolve_config
+from ..fast import kernels
 from .executor import open_executor
 from .identify import (
     Base,
@@ -274,6 +275,12 @@ def fit_person(
         f"fit: {config_path} with {len(recordings)} recording(s): "
         + ", ".join(f"{r.condition} {r.duration:g} s" for r in recordings)
     )
+    if not kernels.AVAILABLE:
+        console.say(
+            "fit: numba is not installed (or PINFOLLOW_NO_JIT is set): the simulations take "
+            "the plain path, about twice as slow; pip install 'pinfollow[fast]' "
+            "(pinfollow[fit] brings it)"
+        )
 
     # the compiled kernels loaded before a pool forks its workers, or on each cluster worker
     carry = scheduler is not None

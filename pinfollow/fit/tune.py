@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import math
+import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -264,6 +265,15 @@ class Tuning:
     test_targets: np.ndarray | None = None
 
 
+def format_duration(seconds: float) -> str:
+    """``42 s``, ``3.5 min`` or ``1.2 h``: an estimate, to two figures."""
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
 def _batch(
     cfg: Mapping[str, Any],
     base_dir: str,
@@ -341,7 +351,9 @@ def tune(
     # margin on the tuning targets, it keeps the whole margin on others
     select = SELECTION_SHARE * margin
     start = np.array([p.to_u(p.start) for p in space.params])
+    started = time.perf_counter()
     (default_runs,) = _batch(tune_cfg, base_dir, [{}], tune_seeds, executor, carry_inputs)
+    per_candidate = time.perf_counter() - started  # the default follower is one candidate
     d_metrics = mean_metrics(default_runs)
     res = Tuning(space, {k: float(v) for k, v in default.items() if v is not None}, {})
     res.default_metrics = d_metrics
@@ -352,7 +364,9 @@ def tune(
     progress = bar(total, "tuning candidates") if bar else None
     say(
         f"tune: {n} parameters, {generations + 1} generations of {popsize * n} candidates on "
-        f"{len(tune_cfg['task']['targets'])} held-out targets x {len(tune_seeds)} noise seeds"
+        f"{len(tune_cfg['task']['targets'])} held-out targets x {len(tune_seeds)} noise seeds; "
+        f"about {format_duration(per_candidate * total)} "
+        f"(one candidate, the default follower, took {per_candidate:.1f} s)"
     )
 
     def scores(U: np.ndarray) -> np.ndarray:

@@ -164,3 +164,17 @@ def test_the_figure_scripts_write_to_runs_unless_asked():
         spec.loader.exec_module(module)
         assert module.parse_args([]).png == str(root / "runs" / f"fig{n}.png")
         assert module.parse_args(["--out", "docs/"]).png == str(Path("docs") / f"fig{n}.png")
+
+
+def test_cli_experiment_writes_to_runs_by_default_as_run_does(tmp_path, monkeypatch, capsys):
+    """Without --out, like ``pinfollow run``: ``runs/<config name>-experiment`` in the working folder."""
+    cfg = tiny(duration=0.3)
+    path = tmp_path / "exp.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    monkeypatch.chdir(tmp_path)
+    assert (
+        main(["experiment", str(path), "--participants", "1", "--jobs", "1", "--no-progress"]) == 0
+    )
+    out = tmp_path / "runs" / "exp-experiment"
+    assert (out / "metrics.csv").is_file() and (out / "percent_of_hc.csv").is_file()
+    assert f"wrote {Path('runs') / 'exp-experiment'}/metrics.csv" in capsys.readouterr().out

@@ -182,3 +182,20 @@ def test_cli_warns_but_runs(tmp_path, capsys, setting, match):
 def test_cli_debug_after_the_command(capsys):
     code, _, err = run_cli(capsys, "check", str(PAPER_1D), "--debug", "--set", "follower.alpha=-1")
     assert code == 2 and "Traceback" in err
+
+
+def test_version_is_the_installed_distributions_with_pinocchio_and_python(capsys):
+    import platform
+    from importlib.metadata import version
+
+    import pinfollow
+
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["--version"])
+    assert exc.value.code == 0
+    printed = capsys.readouterr().out.strip()
+    assert printed == (
+        f"pinfollow {version('pinfollow')} (Pinocchio {version('pin')}, "
+        f"Python {platform.python_version()})"
+    )
+    assert pinfollow.__version__ == version("pinfollow")

@@ -8,7 +8,11 @@ from __future__ import annotations
 
 import csv
 import json
+import os
+import re
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -173,6 +177,11 @@ def test_fit_cli_writes_a_runnable_personal_config(fit_dir: Path, tmp_path: Path
     assert main(args) == 0
     printed = capsys.readouterr()
     assert "identify:" in printed.err and "tune:" in printed.err
+    # the tuning's cost is said before it runs, from one candidate timed in the same fit
+    assert re.search(
+        r"tune: .*; about \d+(\.\d)? (s|min|h) \(one candidate, the default follower, took \d+\.\d s\)",
+        printed.err,
+    )
     assert "held-out test targets" in printed.out
     report = json.loads((out / "report.json").read_text())
     for key in ("participant", "follower", "fit_error", "objective", "uncertainty"):
@@ -588,3 +597,30 @@ def test_an_interrupted_fit_says_it_does_not_resume(fit_dir: Path, tmp_path: Pat
     assert proc.returncode == 130, err
     assert f"fit interrupted: nothing was written to {out}; a fit does not resume" in err
     assert "the same command runs the other" not in err and not out.exists()
+def test_durations_read_as_a_person_says_them() -> None:
+    from pinfollow.fit.tune import format_duration
+
+    assert [format_duration(s) for s in (4.2, 89, 90, 210, 5399, 5400, 7200)] == [
+        "4 s",
+        "89 s",
+        "1.5 min",
+        "3.5 min",
+        "90.0 min",
+        "1.5 h",
+        "2.0 h",
+    ]
+
+
+@pytest.mark.slow
+def test_a_fit_without_the_compiled_kernels_says_so_and_what_to_install(
+    fit_dir: Path, tmp_path: Path
+) -> None:
+    args = [sys.executable, "-m", "pinfollow", "fit", str(fit_dir / "config.yaml"), str(fit_dir / "hc"),
+            str(fit_dir / "pc"), "--out", str(tmp_path / "out"), "--jobs", "1", "--held-out", "2",
+            "--generations", "1", "--population", "2", "--restarts", "0", "--tune-seeds", "1",
+            "--test-seeds", "1"]  # fmt: skip
+    env = {**os.environ, "PINFOLLOW_NO_JIT": "1"}
+    proc = subprocess.run(args, capture_output=True, text=True, env=env, check=False)
+    assert proc.returncode == 0, proc.stderr
+    assert "numba is not installed (or PINFOLLOW_NO_JIT is set)" in proc.stderr
+    assert "pip install 'pinfollow[fast]'" in proc.stderr
