@@ -11,7 +11,12 @@ targets, and the fit's wall time; then the figures of docs/personalisation.md.
 The time is also given as a multiple of one 168 s simulation measured in the same run
 (the machine's speed cancels out of that ratio).
 
-    python scripts/bench_fit.py --persons 10 --jobs 2 --save bench_fit.json
+    python scripts/bench_fit.py --persons 10 --jobs 2 --save docs/bench_fit.json
+    python scripts/bench_fit.py --from docs/bench_fit.json [--blocks DIR]   # the docs' table
+
+The saved file records the machine and its load average before and after the fits, so a
+reader can tell a fit on a busy machine from one on an idle one; docs/personalisation.md's
+table is rendered from it (scripts/docblocks.py checks that the page shows it).
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ sys.path.insert(0, str(REPO))
 from pinfollow.agents.human import Participant, draw_participants  # noqa: E402
 from pinfollow.cli import main as cli  # noqa: E402
 from pinfollow.config import load_config, read_yaml  # noqa: E402
+from pinfollow.fast import kernels  # noqa: E402
 from pinfollow.fit.personalise import fit_person  # noqa: E402
 from pinfollow.fit.report import write_outputs  # noqa: E402
 from pinfollow.sim.loop import simulate  # noqa: E402
@@ -76,6 +82,48 @@ def record(person: Participant, folder: Path) -> list[Path]:
     return runs
 
 
+def blocks(saved: dict) -> dict[str, str]:
+    """docs/personalisation.md's table and timing line, from a saved run (``--save``)."""
+    one = saved["one_run_seconds"]
+    m = saved.get("machine", {})
+    lines = [
+        "| person | distance from the median | K_hip true → identified | delay true → identified [s] "
+        "| hip use default → personal [rad] | best tuned candidate [rad] | distance error default → "
+        "personal [m] | time to reach default → personal [s] | fit [s] (× one simulation) |",
+        "|---:|---:|---|---|---|---|---|---|---:|",
+    ]
+    for r in saved["rows"]:
+        cand = r["hip_tuned_candidate"]
+        if cand is None:
+            cand_txt = "none beat the default"
+        elif not r["accepted"]:
+            cand_txt = f"{cand:.4f} (rejected)"
+        else:
+            cand_txt = f"{cand:.4f}"
+        lines.append(
+            f"| {r['person']} | {r['distance_from_median']:.2f} | {r['k_hip_true']:.3f} → "
+            f"{r['k_hip_fit']:.3f} | {r['delay_true']:.3f} → {r['delay_fit']:.3f} | "
+            f"{r['hip_default']:.4f} → {r['hip_personal']:.4f} | {cand_txt} | "
+            f"{r['distance_error_default']:.4f} → {r['distance_error_personal']:.4f} | "
+            f"{r['time_to_reach_default']:.2f} → {r['time_to_reach_personal']:.2f} | "
+            f"{r['seconds']:.0f} ({r['seconds'] / one:.0f}×) |"
+        )
+    times = np.array([r["seconds"] for r in saved["rows"]])
+    where = (
+        f"measured on {m['date']}, {m['cores']} cores, kernels {m['kernels']}, load average "
+        f"{m['load_before']:.1f} before and {m['load_after']:.1f} after the fits"
+        if m
+        else "machine not recorded"
+    )
+    timing = (
+        f"One 168 s simulation took {one:.2f} s; a fit with {saved['jobs']} job(s): median "
+        f"{np.median(times):.0f} s, max {times.max():.0f} s ({np.median(times) / one:.0f}× and "
+        f"{times.max() / one:.0f}× one simulation: on another machine, or under another load, "
+        f"multiply its own simulation time) — {where}."
+    )
+    return {"table": "\n".join(lines), "timing": timing}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--persons", type=int, default=10)
@@ -85,7 +133,17 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", help="keep the recordings and fits here (default: a temporary folder)")
     ap.add_argument("--save", help="write the figures as JSON")
+    ap.add_argument("--from", dest="saved", metavar="FILE", help="render saved figures")
+    ap.add_argument("--blocks", metavar="DIR", help="with --from: the docs' blocks as JSON")
     args = ap.parse_args()
+    if args.saved:
+        saved = json.loads(Path(args.saved).read_text())
+        made = blocks(saved)
+        print(json.dumps(made, ensure_ascii=False) if args.blocks else "\n\n".join(made.values()))
+        return 0
+    if args.blocks:
+        ap.error("--blocks renders saved figures: give --from FILE")
+    load_before = os.getloadavg()[0]
 
     cfg = read_yaml(CONFIG)
     base = Participant.from_mapping(cfg["leader"]["participant"])
@@ -183,9 +241,15 @@ def main() -> int:
         f"({np.median(times) / one_run:.0f}x / {times.max() / one_run:.0f}x one 168 s simulation)"
     )
     if args.save:
-        Path(args.save).write_text(
-            json.dumps({"one_run_seconds": one_run, "jobs": args.jobs, "rows": rows}, indent=2)
-        )
+        machine = {
+            "cores": os.cpu_count(),
+            "kernels": kernels.status(),
+            "load_before": load_before,
+            "load_after": os.getloadavg()[0],
+            "date": time.strftime("%Y-%m-%d"),
+        }
+        saved = {"one_run_seconds": one_run, "jobs": args.jobs, "machine": machine, "rows": rows}
+        Path(args.save).write_text(json.dumps(saved, indent=2) + "\n")
     print(f"recordings and fits in {root}")
     return 0
 
