@@ -69,7 +69,8 @@ class Block:
     @property
     def where(self) -> str:
         """``page: command | name`` for messages."""
-        return f"{self.page.relative_to(ROOT)}: {self.command} | {self.name}"
+        page = self.page.relative_to(ROOT) if self.page.is_relative_to(ROOT) else self.page
+        return f"{page}: {self.command} | {self.name}"
 
 
 def blocks_of(page: Path) -> list[Block]:

@@ -131,6 +131,12 @@ def worst_list(s: Summary) -> str:
             lines.append(f"- {c}: none (largest final error {max(errs.values()):.3f} m)")
             continue
         e = [errs[p] for p in far]
+        if len(far) == 1:
+            lines.append(
+                f"- {c}: 1 of {PARTICIPANTS} (participant {far[0]}) ends {e[0]:.3f} m "
+                "from the last target"
+            )
+            continue
         who = ", ".join(str(p) for p in far)
         lines.append(
             f"- {c}: {len(far)} of {PARTICIPANTS} (participants {who}) end "
@@ -189,8 +195,8 @@ def caught_sentence(runs: Mapping[str, Summary]) -> str:
     pc = ", ".join(str(caught(runs[v], "PC")) for v in order)
     pcn = ", ".join(str(caught(runs[v], "PC-N")) for v in order)
     return (
-        "Participants using more than 400 % of their HC hip (those caught at their joint "
-        f"limits), at K_hip = 0.2, 0.5, 1.0 and 2: in PC {pc}; in PC-N {pcn} (of {PARTICIPANTS})."
+        "Participants using more than 400 % of their HC hip, at K_hip = 0.2, 0.5, 1.0 and 2: "
+        f"in PC {pc}; in PC-N {pcn} (of {PARTICIPANTS})."
     )
 
 
