@@ -122,7 +122,9 @@ class DiscoveryRelay:
             self.listen.bind((host, port))
         except OSError as exc:
             self.listen.close()
-            raise PinfollowError(f"LSL discovery relay: cannot bind {host}:{port} ({exc})") from None
+            raise PinfollowError(
+                f"LSL discovery relay: cannot bind {host}:{port} ({exc})"
+            ) from None
         self.listen.settimeout(RELAY_POLL_S)
         self.send = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.send.bind((host, 0))

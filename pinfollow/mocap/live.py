@@ -174,7 +174,12 @@ class LslMarkerSource:
         frame = self.ik.solve(positions)
         latency = self._lsl.local_clock() - stamp
         return MarkerSample(
-            float(stamp), frame.q, float(latency), frame.flags, frame.errors, frame.held,
+            float(stamp),
+            frame.q,
+            float(latency),
+            frame.flags,
+            frame.errors,
+            frame.held,
             positions,
         )
 

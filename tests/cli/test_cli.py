@@ -238,3 +238,20 @@ def test_a_100_kB_name_is_cut_in_check_s_message(capsys, setting):
     assert cli.main(["check", str(PAPER_3LINK), "--set", setting.format(name=name)]) == 2
     err = capsys.readouterr().err
     assert len(err) < 1000 and re.search(r"\.\.\.'? \(100,00\d characters\)", err), err
+
+
+def test_version_is_the_installed_distributions_with_pinocchio_and_python(capsys):
+    import platform
+    from importlib.metadata import version
+
+    import pinfollow
+
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["--version"])
+    assert exc.value.code == 0
+    printed = capsys.readouterr().out.strip()
+    assert printed == (
+        f"pinfollow {version('pinfollow')} (Pinocchio {version('pin')}, "
+        f"Python {platform.python_version()})"
+    )
+    assert pinfollow.__version__ == version("pinfollow")
