@@ -395,7 +395,7 @@ def sessions_experiment(
                 "folder out of --from)"
             )
         for b in done:
-            metrics_file = path.parent / b["folder"] / "metrics.json"
+            metrics_file = path.parent / b["folder"] / outputs.METRICS
             try:
                 metrics = json.loads(metrics_file.read_text())
             except (OSError, ValueError) as exc:

@@ -19,11 +19,19 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ..config import load_config
+from ..config import apply_overrides, build_scenario, read_yaml
 from ..control.guard import Guard
 from ..errors import ConfigError
+from ..models.bundled import resolve_config
 from ..sim.scenario import Scenario
 from .protocol import Layout
+
+#: How far a follower joint's measurement may lie outside its position limits before the
+#: bridge's guard refuses it as a fault [rad or m] (``guard.range_tolerance``), unless the
+#: config or ``--set`` gives another: a device's reading of 50 rad on an elbow limited to
+#: −0.1…2.6 rad is a sensor fault, never a position to echo or difference. (The simulation
+#: keeps the config default, ``.inf``: its measurements come from its own integration.)
+BRIDGE_RANGE_TOLERANCE = 0.1
 
 #: Rates a session may run at [Hz].
 MIN_RATE_HZ = 1.0
@@ -65,12 +73,23 @@ def load_bridge_scenario(
 ) -> Scenario:
     """Load a config for the bridge, at ``rate_hz`` (``None``: the config's ``1/dt``).
 
+    The guard refuses a follower joint's measurement more than
+    :data:`BRIDGE_RANGE_TOLERANCE` outside its position limits, unless the config or
+    ``overrides`` set ``guard.range_tolerance`` (``.inf`` turns the check off).
+
     Raises:
         ConfigError: An invalid config, or one the bridge cannot run (a centralized
             follower, which needs the target; the guard disabled).
     """
     extra = [] if rate_hz is None else [f"simulation.dt={1.0 / rate_hz!r}"]
-    scenario = load_config(path, [*overrides, *extra])
+    path = resolve_config(path)
+    given = apply_overrides(read_yaml(path), [*overrides, *extra], file=str(path))
+    guard_section = given.get("guard")
+    if not (isinstance(guard_section, dict) and guard_section.get("range_tolerance") is not None):
+        given = apply_overrides(
+            given, [f"guard.range_tolerance={BRIDGE_RANGE_TOLERANCE!r}"], file=str(path)
+        )
+    scenario = build_scenario(given, base_dir=path.parent, source=path)
     cfg: dict[str, Any] = scenario.config
     if scenario.controller.knows_target:
         raise ConfigError(

@@ -19,13 +19,14 @@ import numpy as np
 from ..errors import ConfigError, ModelError, OutputError, PinfollowError, UnknownJointError
 from ..files.atomic import write_json, write_text
 from ..files.runfolder import RunFolder, check_writable_folder
+from ..sim import outputs
 from .common import add_debug, add_overrides, config_path, parse_pairs, positive_number
 
 if TYPE_CHECKING:  # Pinocchio is imported when the command runs, not by `pinfollow --help`
     import pinocchio as pin
 
 #: The files of an IK folder; a folder holding others is not replaced.
-IK_FILES = ("trajectory.csv", "markers.yaml", "ik.json", "residual.png")
+IK_FILES = (outputs.TRAJECTORY, "markers.yaml", "ik.json", "residual.png")
 #: What reads each trial format, and the extra that brings it.
 READERS = {".c3d": "ezc3d", ".xdf": "pyxdf"}
 
@@ -143,7 +144,7 @@ def cmd_ik(args: argparse.Namespace) -> int:
     report = summary(conv, model)
     try:
         with RunFolder(out, key="--out", replaces=IK_FILES) as folder:
-            write_angles(folder.file("trajectory.csv"), model, conv.result.t, conv.result.q)
+            write_angles(folder.file(outputs.TRAJECTORY), model, conv.result.t, conv.result.q)
             write_text(
                 folder.file("markers.yaml"), dump_config({"markers": conv.markers.to_mapping()})
             )

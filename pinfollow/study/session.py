@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError, PinfollowError
+from ..sim import outputs
 from .engine import BlockOutcome, Loop, Operator, SessionAborted
 from .inputs import DEFAULT_INPUT_TIMEOUT, PersonInput
 from .order import ConditionOrder, condition_order
@@ -52,9 +53,9 @@ from .protocol import (
 ID_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 #: The files of a block's run folder.
 BLOCK_FILES = (
-    "trajectory.csv",
-    "metrics.json",
-    "config.yaml",
+    outputs.TRAJECTORY,
+    outputs.METRICS,
+    outputs.CONFIG,
     "input.csv",
     "markers.csv",
     "markers.c3d",
@@ -412,13 +413,13 @@ class Study:
         try:
             with folder:
                 sc = scenarios["default"]
-                write_text(folder.file("config.yaml"), dump_config(sc.config))
-                traj.write_csv(folder.file("trajectory.csv"))
+                write_text(folder.file(outputs.CONFIG), dump_config(sc.config))
+                traj.write_csv(folder.file(outputs.TRAJECTORY))
                 metrics: dict[str, Any] = traj.metrics() if len(traj) >= 2 else {}
                 if outcome.status != "done":
                     metrics["status"] = "failed"
                     metrics["error"] = failed or outcome.status
-                write_json(folder.file("metrics.json"), metrics)
+                write_json(folder.file(outputs.METRICS), metrics)
                 names, times, values = self.person.raw()
                 if names:
                     _write_raw(folder.file("input.csv"), names, times, values)

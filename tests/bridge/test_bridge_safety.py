@@ -161,6 +161,35 @@ def test_a_fault_the_guard_rides_out_leaves_the_reference_at_the_last_accepted(t
     assert timing(tmp_path / "serve")["guard_stops"] == 0
 
 
+def test_the_bridge_refuses_a_reading_far_outside_the_limits_by_default(tmp_path):
+    """The issue's example with the config as bundled: a 50 rad elbow (limits −0.1…2.6 rad),
+    as the first measurement and mid-session, is a fault, never echoed as ``q_F``."""
+    from pinfollow.bridge.config import BRIDGE_RANGE_TOLERANCE
+
+    start = load_bridge_scenario(EXPERIMENT, [], rate_hz=100.0)
+    assert controller_of(start).settings.range_tolerance == BRIDGE_RANGE_TOLERANCE == 0.1
+    given = load_bridge_scenario(EXPERIMENT, ["guard.range_tolerance=.inf"], rate_hz=100.0)
+    assert controller_of(given).settings.range_tolerance == float("inf")  # the user's choice
+    serve, link = _serve(tmp_path)
+    dev = Client(link.address, _layout())
+    assert isinstance(dev.hello(4), p.Welcome)
+    wild = Q0.copy()
+    wild[2] = 50.0
+    first = dev.measure(4, 0, wild)
+    assert first.header.flags & p.HOLD and first.header.flags & p.FAULT
+    assert first.q_F.tolist() != [50.0]
+    stop(serve)
+    serve, link = _serve(tmp_path)
+    dev = Client(link.address, _layout())
+    assert isinstance(dev.hello(4), p.Welcome)
+    for k in range(3):
+        assert not dev.measure(4, k, Q0).header.flags & p.FAULT
+    r = dev.measure(4, 3, wild)
+    assert r.header.flags & p.HOLD and r.header.flags & p.FAULT
+    assert r.q_F.tolist() == [Q0[2]]  # the last accepted elbow, never 50.0
+    stop(serve)
+
+
 # -- 3. the device applies only valid commands --------------------------------------------
 
 
