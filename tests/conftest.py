@@ -45,6 +45,16 @@ CONTINUOUS_URDF = DATA / "continuous_arm.urdf"
 ARM_LENGTHS = np.array([0.6, 0.3, 0.25])
 
 
+def finished_runs(out: Path) -> list[Path]:
+    """The ``metrics.json`` of each finished run of a sweep or experiment in ``out``.
+
+    A hidden ``.RUN.staging-*`` folder is a run being written: it holds ``metrics.json``
+    before the rename that finishes it, so a test that waits for a record skips it.
+    """
+    runs = (out / "runs").glob("*/metrics.json")
+    return [p for p in runs if not p.parent.name.startswith(".")]
+
+
 def read_config(path: Path) -> dict:
     """A bundled config as a dict, its model path made absolute."""
     cfg = yaml.safe_load(path.read_text())

@@ -25,7 +25,7 @@ from pathlib import Path
 import pytest
 import yaml
 from cluster_helpers import Cluster, can_hide_folders, start_cluster
-from conftest import CONFIGS, REPO, URDF
+from conftest import CONFIGS, REPO, URDF, finished_runs
 
 import pinfollow as pf
 from pinfollow.batch.experiment import run_experiment
@@ -169,7 +169,7 @@ def test_ctrl_c_cancels_the_cluster_s_pending_tasks(cluster, tmp_path):
         start_new_session=True,
     )  # fmt: skip
     deadline = time.monotonic() + 120
-    while not list((out / "runs").glob("*/metrics.json")) and time.monotonic() < deadline:
+    while not finished_runs(out) and time.monotonic() < deadline:
         assert proc.poll() is None, proc.communicate()
         time.sleep(0.1)
     os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C in a terminal: the whole process group
@@ -177,7 +177,7 @@ def test_ctrl_c_cancels_the_cluster_s_pending_tasks(cluster, tmp_path):
     assert proc.returncode == 130, err
     done = rows(out / "results.csv")
     assert 1 <= len(done) < 12 and "interrupted:" in err
-    assert len(list((out / "runs").glob("*/metrics.json"))) == len(done)
+    assert len(finished_runs(out)) == len(done)
     # the scheduler forgets the client's tasks: none is left to run
     res = cluster.client_script(
         """
@@ -349,7 +349,7 @@ def test_when_every_worker_is_gone_the_runs_fail_after_the_timeout(cluster, tmp_
         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     deadline = time.monotonic() + 120
-    while not list((out / "runs").glob("*/metrics.json")) and time.monotonic() < deadline:
+    while not finished_runs(out) and time.monotonic() < deadline:
         assert proc.poll() is None, proc.communicate()
         time.sleep(0.1)
     cluster.kill_workers()

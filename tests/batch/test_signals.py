@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import CONFIGS, REPO
+from conftest import CONFIGS, REPO, finished_runs
 
 from pinfollow.batch.sweep import run_sweep
 from pinfollow.fast import kernels
@@ -54,7 +54,7 @@ def start(*args: str) -> subprocess.Popen:
 
 
 def records(out: Path) -> list[Path]:
-    return list((out / "runs").glob("*/metrics.json"))
+    return finished_runs(out)
 
 
 def wait_for_first_record(proc: subprocess.Popen, out: Path) -> set[int]:
