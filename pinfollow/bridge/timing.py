@@ -161,6 +161,35 @@ def real_time_process(realtime: bool = False) -> str | None:
     return None
 
 
+class NoCyclicGC:
+    """No cyclic garbage collection while a loop keeps its deadlines (a context manager).
+
+    A full collection walks every object the process holds (the session's recordings,
+    the page's buffers): tens of milliseconds, the length of a tick. On entry the garbage
+    so far is collected and the surviving objects are moved out of the collector's sight
+    (:func:`gc.freeze`); inside, the collector is off (reference counting still frees
+    everything but reference cycles); on exit it is on again, as it was, and collects
+    what the loop left. A 168 s block at 50 Hz leaves a few megabytes of cycles at most.
+    """
+
+    def __enter__(self) -> NoCyclicGC:
+        import gc
+
+        self._was_enabled = gc.isenabled()
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        import gc
+
+        gc.unfreeze()
+        if self._was_enabled:
+            gc.enable()
+        gc.collect()
+
+
 def background_thread() -> None:
     """Called first in a helper thread: normal policy, lowest priority (Linux, best effort).
 

@@ -218,6 +218,7 @@ class SimulatedHuman(Leader):
         self._rng = np.random.default_rng(self.participant.seed)
         self._goal: np.ndarray | None = None
         self._start = np.zeros(0)
+        self._span = np.zeros(0)
         self._t0 = 0.0
         #: The last full plan over the active joints (mode "all": the follower's share).
         self.last_plan = np.zeros(self.partition.n_active)
@@ -226,8 +227,7 @@ class SimulatedHuman(Leader):
         """Minimum-jerk path position and velocity at ``t`` [m, m/s]."""
         D = self.participant.movement_time
         p, dp = minimum_jerk((t - self._t0) / D)
-        assert self._goal is not None  # set by intended_velocity before
-        span = self._goal - self._start
+        span = self._span  # goal − start, set with the goal by intended_velocity
         return self._start + span * p, span * (dp / D)
 
     def intended_velocity(self, x_seen: np.ndarray, xd_seen: np.ndarray, t: float) -> np.ndarray:
@@ -236,6 +236,7 @@ class SimulatedHuman(Leader):
             return task_velocity(x_seen, xd_seen, self.gain)
         if self._goal is None or np.any(xd_seen != self._goal):
             self._goal, self._start, self._t0 = xd_seen.copy(), x_seen.copy(), t
+            self._span = self._goal - self._start
         _, vel = self._reference(t)
         pos_then, _ = self._reference(t - self.participant.delay)
         return vel + task_velocity(x_seen, pos_then, self.gain)
@@ -249,11 +250,12 @@ class SimulatedHuman(Leader):
         v = self.intended_velocity(self._x.at(seen), self._xd.at(seen), t)
         hat = self.posture.velocity(q)[self._active]
         qdot = self._plan(J, v, hat)
-        if self._range is not None:
-            qdot = self._redistribute(q, J, v, hat, qdot)
+        bounds = self._range_bounds(q) if self._range is not None else None
+        if bounds is not None:
+            qdot = self._redistribute(bounds, J, v, hat, qdot)
         qdot = self._motor(qdot)
-        if self._range is not None:
-            qdot = self._within_range(q, qdot)
+        if bounds is not None:
+            qdot = self._within_range(bounds, qdot)
         if self.mode == "all":
             self.last_plan = qdot
             return qdot[self.partition.leader_slice]
@@ -273,7 +275,12 @@ class SimulatedHuman(Leader):
         return qdot[ls] if self.mode == "paper" else qdot
 
     def _redistribute(
-        self, q: np.ndarray, J: np.ndarray, v: np.ndarray, hat: np.ndarray, qdot: np.ndarray
+        self,
+        bounds: tuple[np.ndarray, np.ndarray],
+        J: np.ndarray,
+        v: np.ndarray,
+        hat: np.ndarray,
+        qdot: np.ndarray,
     ) -> np.ndarray:
         """A joint that would leave its range is held still and the plan made again without it.
 
@@ -281,7 +288,7 @@ class SimulatedHuman(Leader):
         with come first in the inverse's weights, so a held joint gets an infinite weight
         (:func:`pinfollow.law.limits.redistribute`, holding at zero).
         """
-        lo, hi = self._range_bounds(q)
+        lo, hi = bounds  # from _range_bounds
         out, _ = redistribute(
             qdot, lo, hi, lambda held, _values: self._plan(J, v, hat, held), at_bound=False
         )
@@ -296,9 +303,9 @@ class SimulatedHuman(Leader):
             return np.where(pos <= lower, 0.0, -np.inf), np.where(pos >= upper, 0.0, np.inf)
         return (lower - pos) / self.dt, (upper - pos) / self.dt
 
-    def _within_range(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+    def _within_range(self, bounds: tuple[np.ndarray, np.ndarray], qdot: np.ndarray) -> np.ndarray:
         """Cut each speed so that no joint passes its position limit over the next step."""
-        lo, hi = self._range_bounds(q)
+        lo, hi = bounds  # from _range_bounds
         bound = self.participant.max_speed
         return np.clip(qdot, np.maximum(lo, -bound), np.minimum(hi, bound))
 

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..bridge.timing import LatencyHistogram, RateMeter, Ticker
+from ..bridge.timing import LatencyHistogram, NoCyclicGC, RateMeter, Ticker
 from ..errors import MeasurementError
 from ..sim.scenario import Scenario
 from ..sim.trajectory import Trajectory, coordinate_names
@@ -452,6 +452,7 @@ class Loop:
                 info={"n_targets": len(targets), "target_duration": hold, **ctrl.run_info()},
             )  # fmt: skip
 
+        quiet = NoCyclicGC().__enter__()  # a collection's pause is the length of a tick
         try:
             while k < n_rows:
                 now, late = self._wait_tick()
@@ -648,6 +649,8 @@ class Loop:
             exc.block_outcome = out  # type: ignore[attr-defined]
             self.current = None
             raise
+        finally:
+            quiet.__exit__()
         out.segments.append((segment_start, n_rows - 1, segment_follower))
         out.trajectory = trajectory(n_rows)
         self.current = None

@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from ..bridge.timing import real_time_process
 from ..errors import ConfigError, PinfollowError
 from ..sim import outputs
 from .engine import BlockOutcome, Loop, Operator, SessionAborted
@@ -288,6 +289,9 @@ class Study:
             )  # fmt: skip
             display.on_report = loop.on_report
             warm_up(self.scenarios.values())
+            # the loop takes the GIL back from the page's and the input's threads within
+            # 0.1 ms, and its sleeps end within a microsecond of their time
+            real_time_process()
             loop.page_connected = lambda: display.pages_connected > 0
             self.record.update(
                 participant=self.participant, config=str(self.config_path.resolve()),

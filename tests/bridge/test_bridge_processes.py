@@ -46,6 +46,14 @@ TRANSPORTS = [
     "udp",
     pytest.param("lsl", marks=pytest.mark.skipif(_NO_LSL is not None, reason=_NO_LSL or "")),
 ]
+#: The same, with LSL left to the slow suite (a fault the transport does not change).
+TRANSPORTS_LSL_SLOW = [
+    "udp",
+    pytest.param(
+        "lsl",
+        marks=[pytest.mark.slow, pytest.mark.skipif(_NO_LSL is not None, reason=_NO_LSL or "")],
+    ),
+]
 
 
 def _env() -> dict:
@@ -196,7 +204,7 @@ def test_a_connection_reaches_the_targets_and_its_counts_add_up(tmp_path, transp
         }  # fmt: skip
 
 
-@pytest.mark.parametrize("transport", TRANSPORTS)
+@pytest.mark.parametrize("transport", TRANSPORTS_LSL_SLOW)
 def test_the_follower_holds_when_serve_is_killed(tmp_path, transport):
     link = Link(transport)
     serve = start_serve(link, tmp_path / "serve")
@@ -221,7 +229,7 @@ def test_the_follower_holds_when_serve_is_killed(tmp_path, transport):
     assert t["dropped"] + t["late"] >= len(after)  # each unanswered in time
 
 
-@pytest.mark.parametrize("transport", TRANSPORTS)
+@pytest.mark.parametrize("transport", TRANSPORTS_LSL_SLOW)
 def test_serve_survives_the_device_killed_and_restarted(tmp_path, transport):
     link = Link(transport)
     serve = start_serve(link, tmp_path / "serve", "--watchdog", "0.2")
@@ -383,15 +391,14 @@ def test_sigterm_and_ctrl_c_end_both_sides_with_their_files(tmp_path):
     assert timing(tmp_path / "serve")["sessions"] == 1
 
 
-def test_bad_arguments_exit_2_with_a_message(tmp_path):
+def test_bad_arguments_exit_2_with_a_message(tmp_path, capsys):
+    """Each refused before anything runs (in this process: the command line's own path)."""
+    from pinfollow.cli import main
+
     def run(*args: str) -> subprocess.CompletedProcess:
-        return subprocess.run(
-            [sys.executable, "-m", "pinfollow", *args],
-            capture_output=True,
-            text=True,
-            env=_env(),
-            timeout=120,
-        )
+        code = main(list(args))
+        err = capsys.readouterr().err
+        return subprocess.CompletedProcess(args, code, "", err)
 
     for args, needle in [
         (["device", str(EXPERIMENT), "--rate", "0"], "--rate"),

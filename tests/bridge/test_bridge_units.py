@@ -17,7 +17,7 @@ from pinfollow.bridge.config import controller_of, layout_of, load_bridge_scenar
 from pinfollow.bridge.device import Plant
 from pinfollow.bridge.log import TrajectoryLog
 from pinfollow.bridge.metrics import StreamMetrics
-from pinfollow.bridge.timing import LatencyHistogram, RateMeter
+from pinfollow.bridge.timing import LatencyHistogram, NoCyclicGC, RateMeter
 from pinfollow.errors import ConfigError
 
 EXPERIMENT = CONFIGS / "experiment_3link.yaml"
@@ -233,3 +233,26 @@ def test_a_simulated_participant_keeps_a_bounded_memory_of_what_it_saw():
     finally:
         _DelayLine.PRUNE = 1024
     assert len(leader._x.times) == n
+
+
+def test_no_cyclic_gc_holds_the_collector_off_inside_and_collects_the_cycles_after():
+    """A real-time block runs without cyclic collections; what it left is collected after."""
+    import gc
+    import weakref
+
+    class Node:
+        other: object = None
+
+    assert gc.isenabled()
+    with NoCyclicGC():
+        assert not gc.isenabled()
+        assert gc.get_freeze_count() > 0  # the session's objects are out of the collector's sight
+        a, b = Node(), Node()
+        a.other, b.other = b, a  # a reference cycle: only the cyclic collector frees it
+        alive = weakref.ref(a)
+        del a, b
+        for _ in range(10_000):  # allocations that would trigger a collection with it on
+            Node().other = []
+        assert alive() is not None  # not collected inside
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+    assert alive() is None

@@ -48,7 +48,8 @@ SATURATED = [
     ("ur5_base_leader.yaml", {"limits.velocity.wrist_1_joint": 0.05}),
     ("ur5_base_leader.yaml", {"limits.velocity.wrist_2_joint": 0.05, "limits.saturation": "scale"}),
     ("human_prosthetic_elbow.yaml", {"limits.velocity.right_elbow_Z": 0.2}),
-    ("experiment_3link.yaml", {"limits.saturation": "clamp"}),
+    # saturates only at 133 s of its 168 s (the slow suite; the others saturate within seconds)
+    pytest.param("experiment_3link.yaml", {"limits.saturation": "clamp"}, marks=pytest.mark.slow),
 ]
 FOLLOWERS = ["synergy-only", "nullspace-only", "centralized", "fixed"]
 

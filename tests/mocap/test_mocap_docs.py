@@ -49,7 +49,10 @@ def test_every_picture_of_the_script_is_tested():
     assert set(script("mocap_markers").PICTURES) == {"arm", "human", *NEEDS_BIOMECH}
 
 
-@pytest.mark.parametrize("name", ["arm", "human", *NEEDS_BIOMECH])
+@pytest.mark.parametrize(
+    "name",
+    ["arm", "human", *(pytest.param(n, marks=pytest.mark.slow) for n in NEEDS_BIOMECH)],
+)
 def test_the_pictures_show_each_marker_where_the_ik_expects_it(tmp_path, name):
     """The script's markers against their frames' placements times `at`, computed here."""
     if name in NEEDS_BIOMECH and not biomech_installed():
