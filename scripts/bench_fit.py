@@ -121,7 +121,101 @@ def blocks(saved: dict) -> dict[str, str]:
         f"{times.max() / one:.0f}× one simulation: on another machine, or under another load, "
         f"multiply its own simulation time) — {where}."
     )
-    return {"table": "\n".join(lines), "timing": timing}
+    return {"table": "\n".join(lines), "timing": timing, "verdicts": verdicts(saved)}
+
+
+def summary(rows: list[dict], one_run: float) -> dict:
+    """The figures the issue's targets are judged on, from the persons' rows."""
+    n = len(rows)
+    far = sorted(rows, key=lambda r: -r["distance_from_median"])[: max(1, n // 3)]
+    better = [r for r in rows if r["hip_personal"] < r["hip_default"]]
+    saved = {r["person"]: (r["hip_default"] - r["hip_personal"]) / r["hip_default"] for r in better}
+    times = np.array([r["seconds"] for r in rows])
+    stages = [r.get("seconds_by_stage") or {} for r in rows]
+    return {
+        "n": n,
+        "k_ok": sum(r["k_hip_rel_error"] <= 0.30 for r in rows),
+        "k_worst": max(r["k_hip_rel_error"] for r in rows),
+        "d_ok": sum(r["delay_error"] <= 0.05 for r in rows),
+        "d_worst": max(r["delay_error"] for r in rows),
+        "never_worse": sum(r["hip_personal"] <= r["hip_default"] for r in rows),
+        "rejected": sum(r["hip_tuned_candidate"] is not None and not r["accepted"] for r in rows),
+        "none_beat": sum(r["hip_tuned_candidate"] is None for r in rows),
+        "better": len(better),
+        "saved": saved,
+        "far": [r["person"] for r in far],
+        "far_better": sum(r["hip_personal"] < r["hip_default"] for r in far),
+        "median_s": float(np.median(times)),
+        "max_s": float(times.max()),
+        "one_run": one_run,
+        "within_2min": int(np.sum(times <= 120.0)),
+        "identify_s": [s_["identify"] for s_ in stages if "identify" in s_],
+        "tune_s": [s_["tune"] for s_ in stages if "tune" in s_],
+    }
+
+
+def summary_lines(sm: dict, jobs: int) -> list[str]:
+    """The summary printed after the persons."""
+    saved = ", ".join(f"{p}: {100 * x:.1f}" for p, x in sorted(sm["saved"].items()))
+    return [
+        f"hip posture gain within 30 % of the truth: {sm['k_ok']}/{sm['n']}",
+        f"delay within 0.05 s of the truth:          {sm['d_ok']}/{sm['n']}",
+        f"personal hip use on held-out targets <= default: {sm['never_worse']}/{sm['n']} "
+        f"(tuned candidates rejected on the test targets: {sm['rejected']})",
+        f"better than the default for the {len(sm['far'])} persons farthest from the median: "
+        f"{sm['far_better']}/{len(sm['far'])} (persons {', '.join(map(str, sm['far']))})",
+        f"hip use saved by the personal follower, by person [%]: {saved or 'none'}",
+        f"fit time per person with {jobs} job(s): median {sm['median_s']:.1f} s, "
+        f"max {sm['max_s']:.1f} s ({sm['median_s'] / sm['one_run']:.0f}x / "
+        f"{sm['max_s'] / sm['one_run']:.0f}x one 168 s simulation)",
+    ]
+
+
+def verdicts(saved: dict) -> str:
+    """docs/personalisation.md's list of the issue's targets, judged on the saved figures."""
+    sm = summary(saved["rows"], saved["one_run_seconds"])
+    n = sm["n"]
+
+    def met(ok: bool) -> str:
+        return "met" if ok else "not met"
+
+    saved_pct = sorted(100 * x for x in sm["saved"].values())
+    gain = (
+        f"{sm['better']} get a better personal follower (hip use "
+        f"−{saved_pct[0]:.1f} to −{saved_pct[-1]:.1f} %)"
+        if saved_pct
+        else "none gets a better personal follower"
+    )
+    span = lambda xs: f"{min(xs):.0f}–{max(xs):.0f} s" if xs else "not recorded"  # noqa: E731
+    return "\n".join(
+        [
+            f"- **Identified hip posture gain within 30 % of the truth: {sm['k_ok']} of {n}** "
+            f"(largest error {100 * sm['k_worst']:.1f} %). **Delay within 0.05 s: "
+            f"{sm['d_ok']} of {n}** (largest error {1000 * sm['d_worst']:.1f} ms). "
+            f"{met(sm['k_ok'] == n and sm['d_ok'] == n).capitalize()}.",
+            f"- **Tuned objective on held-out targets never worse than the default's: "
+            f"{sm['never_worse']} of {n}** — {met(sm['never_worse'] == n)}; "
+            f"{sm['rejected']} tuned candidate(s) rejected on the test targets and "
+            f"{sm['none_beat']} person(s) with no candidate that beat the default within the "
+            f"margin on the tuning and validation targets keep the default; {gain}.",
+            f"- **Better for persons far from the median: {sm['far_better']} of the "
+            f"{len(sm['far'])} farthest** (persons {', '.join(map(str, sm['far']))}): "
+            + (
+                "met."
+                if sm["far_better"] == len(sm["far"])
+                else "partly met."
+                if sm["far_better"]
+                else "not met."
+            ),
+            f"- **The whole fit of one person (two 168 s recordings) in ≤ 2 minutes on "
+            f"{saved['machine'].get('cores', '?')} cores: {sm['within_2min']} of {n}** "
+            f"({met(sm['within_2min'] == n)}; median {sm['median_s']:.0f} s, max "
+            f"{sm['max_s']:.0f} s: {sm['median_s'] / sm['one_run']:.0f}× and "
+            f"{sm['max_s'] / sm['one_run']:.0f}× one 168 s simulation measured in the same "
+            f"run). Identification took {span(sm['identify_s'])}, tuning "
+            f"{span(sm['tune_s'])}.",
+        ]
+    )
 
 
 def main() -> int:
@@ -206,40 +300,10 @@ def main() -> int:
             flush=True,
         )
 
-    n = len(rows)
-    k_ok = sum(r["k_hip_rel_error"] <= 0.30 for r in rows)
-    d_ok = sum(r["delay_error"] <= 0.05 for r in rows)
-    never_worse = sum(r["hip_personal"] <= r["hip_default"] for r in rows)
-    cand_worse = sum(
-        r["hip_tuned_candidate"] is not None and r["hip_tuned_candidate"] > r["hip_default"]
-        for r in rows
-    )
-    far = sorted(rows, key=lambda r: -r["distance_from_median"])[: max(1, n // 3)]
-    far_better = sum(r["hip_personal"] < r["hip_default"] for r in far)
-    times = np.array([r["seconds"] for r in rows])
+    sm = summary(rows, one_run)
     print()
-    print(f"hip posture gain within 30 % of the truth: {k_ok}/{n}")
-    print(f"delay within 0.05 s of the truth:          {d_ok}/{n}")
-    print(f"personal hip use on held-out targets <= default: {never_worse}/{n} "
-          f"(tuned candidates worse than the default there, hence rejected: {cand_worse})")  # fmt: skip
-    print(
-        f"better than the default for the {len(far)} persons farthest from the median: "
-        f"{far_better}/{len(far)} "
-        f"(persons {', '.join(str(r['person']) for r in far)})"
-    )
-    ratios = [
-        (r["hip_default"] - r["hip_personal"]) / r["hip_default"]
-        for r in sorted(rows, key=lambda r: r["person"])
-    ]
-    print(
-        "hip use saved by the personal follower, by person [%]: "
-        + ", ".join(f"{100 * x:.1f}" for x in ratios)
-    )
-    print(
-        f"fit time per person with {args.jobs} job(s): median {np.median(times):.1f} s, "
-        f"max {times.max():.1f} s "
-        f"({np.median(times) / one_run:.0f}x / {times.max() / one_run:.0f}x one 168 s simulation)"
-    )
+    for line in summary_lines(sm, args.jobs):
+        print(line)
     if args.save:
         machine = {
             "cores": os.cpu_count(),
