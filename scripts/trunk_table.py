@@ -7,11 +7,15 @@ summed, the final and mean task error [m].
 
 Usage:
     python scripts/trunk_table.py configs/human_prosthetic_elbow.yaml
+    python scripts/trunk_table.py configs/human_prosthetic_elbow.yaml --blocks DIR  # docs' block
+
+The tables of README.md and docs/models.md are its blocks (scripts/docblocks.py).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -65,6 +69,18 @@ def trunk_row(
     }
 
 
+def table(config: str, synergy: dict | None = None) -> str:
+    """The Markdown table: one row per (follower, leader assumption) of :data:`ROWS`."""
+    lines = list(HEADER)
+    for follower, assumes in ROWS:
+        row = trunk_row(config, follower, assumes, synergy)
+        lines.append(
+            f"| {follower} | {assumes} | {row['trunk']:.4f} | {row['follower']:.4f} "
+            f"| {row['final_error']:.4f} | {row['distance_error']:.4f} |"
+        )
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("config")
@@ -73,16 +89,17 @@ def main(argv: list[str] | None = None) -> int:
         help="follower.synergy for the linear-synergy run, in YAML "
         "(default: the config's own follower.synergy)",
     )
+    parser.add_argument(
+        "--blocks", metavar="DIR", help="print the docs' block as JSON (scripts/docblocks.py)"
+    )
     args = parser.parse_args(argv)
-    print(f"Trunk use for `{args.config}` (sums over the trunk joints {', '.join(TRUNK)}):\n")
-    print("\n".join(HEADER))
     synergy = yaml.safe_load(args.synergy) if args.synergy else None
-    for follower, assumes in ROWS:
-        row = trunk_row(args.config, follower, assumes, synergy)
-        print(
-            f"| {follower} | {assumes} | {row['trunk']:.4f} | {row['follower']:.4f} "
-            f"| {row['final_error']:.4f} | {row['distance_error']:.4f} |"
-        )
+    made = table(args.config, synergy)
+    if args.blocks:
+        print(json.dumps({"table": made}, ensure_ascii=False))
+        return 0
+    print(f"Trunk use for `{args.config}` (sums over the trunk joints {', '.join(TRUNK)}):\n")
+    print(made)
     return 0
 
 
