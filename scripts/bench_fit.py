@@ -34,6 +34,9 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "scripts"))
+
+import benchmachine  # noqa: E402
 
 from pinfollow.agents.human import Participant, draw_participants  # noqa: E402
 from pinfollow.cli import main as cli  # noqa: E402
@@ -237,7 +240,7 @@ def main() -> int:
         return 0
     if args.blocks:
         ap.error("--blocks renders saved figures: give --from FILE")
-    load_before = os.getloadavg()[0]
+    load_before = benchmachine.load()
 
     cfg = read_yaml(CONFIG)
     base = Participant.from_mapping(cfg["leader"]["participant"])
@@ -305,13 +308,7 @@ def main() -> int:
     for line in summary_lines(sm, args.jobs):
         print(line)
     if args.save:
-        machine = {
-            "cores": os.cpu_count(),
-            "kernels": kernels.status(),
-            "load_before": load_before,
-            "load_after": os.getloadavg()[0],
-            "date": time.strftime("%Y-%m-%d"),
-        }
+        machine = {**benchmachine.machine(load_before), "kernels": kernels.status()}
         saved = {"one_run_seconds": one_run, "jobs": args.jobs, "machine": machine, "rows": rows}
         Path(args.save).write_text(json.dumps(saved, indent=2) + "\n")
     print(f"recordings and fits in {root}")

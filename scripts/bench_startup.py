@@ -3,7 +3,9 @@
     python scripts/bench_startup.py                  # this environment (warm runs)
     python scripts/bench_startup.py --fresh .        # a fresh venv: pip install ., then the
                                                      # very first run after the install
-    python scripts/bench_startup.py --fresh dist/pinfollow-0.1.0-py3-none-any.whl
+    python scripts/bench_startup.py --fresh dist/pinfollow-0.1.0-py3-none-any.whl \
+        --save docs/bench_startup.json                # also save the figures (and the machine)
+    python scripts/bench_startup.py --from docs/bench_startup.json [--blocks DIR]
 
 The baseline is ``python -c "import pinocchio, numpy, yaml"`` in the same environment,
 measured in the same run, interleaved with the runs (so a machine's changing load hits
@@ -18,12 +20,16 @@ both alike). Every figure is the wall time of a new process:
                install, before anything else ran in that environment
 
 Medians over ``--repeat`` runs. The targets (docs/performance.md): run ≤ 4× the baseline
-warm, first run ≤ 6×.
+warm, first run ≤ 6×. ``--save`` writes the figures with the machine, its load average
+before and after, the date and the measured environment's versions
+(scripts/benchmachine.py); ``--from`` renders docs/performance.md's table from them, with
+each target's verdict computed from the figures (scripts/docblocks.py checks the page).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import statistics
@@ -32,6 +38,9 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import benchmachine  # noqa: E402
 
 BASELINE = ["-c", "import pinocchio, numpy, yaml"]
 
@@ -43,8 +52,8 @@ def wall(cmd: list[str], cwd: Path, env: dict[str, str]) -> float:
     return time.perf_counter() - t
 
 
-def measure(python: Path, repeat: int, work: Path, first: bool) -> dict[str, float]:
-    """Median wall times of each figure with the interpreter ``python``."""
+def measure(python: Path, repeat: int, work: Path, first: bool) -> dict[str, list[float]]:
+    """Wall times [s] of each figure's runs with the interpreter ``python``."""
     # PYTHONDONTWRITEBYTECODE (set on some build machines) would make every run of an
     # editable install compile pinfollow's sources again: a user's runs read the .pyc files
     dropped = ("PINFOLLOW_NO_JIT", "PYTHONDONTWRITEBYTECODE")
@@ -54,9 +63,9 @@ def measure(python: Path, repeat: int, work: Path, first: bool) -> dict[str, flo
     out = str(work / "run")
     run = [pinfollow, "run", "paper_3link", "--no-plot", "--out", out]
     figures: dict[str, list[float]] = {"baseline": [], "import": [], "run": []}
-    got: dict[str, float] = {}
+    got: dict[str, list[float]] = {}
     if first:  # before anything else touches this environment
-        got["first run"] = wall(run, work, env)
+        got["first run"] = [wall(run, work, env)]
     has_numba = (
         subprocess.run(
             [str(python), "-c", "import importlib.util as u; exit(u.find_spec('numba') is None)"],
@@ -78,21 +87,102 @@ def measure(python: Path, repeat: int, work: Path, first: bool) -> dict[str, flo
         figures["run + plot"].append(
             wall([pinfollow, "run", "paper_3link", "--out", out], work, env)
         )
-    got.update({k: statistics.median(v) for k, v in figures.items()})
+    got.update(figures)
     return got
 
 
-def report(got: dict[str, float], what: str) -> str:
+#: The targets: figure → largest ratio to the baseline.
+TARGETS = {"run": 4.0, "first run": 6.0}
+#: The figures in the order of the table, with what each runs.
+FIGURES = {
+    "baseline": '`python -c "import pinocchio, numpy, yaml"`',
+    "import": '`python -c "import pinfollow"`',
+    "run": "`pinfollow run paper_3link --no-plot`",
+    "first run": "the first `pinfollow run paper_3link --no-plot` after the install",
+    "run --jit": "`pinfollow run paper_3link --no-plot --jit`",
+    "run + plot": "`pinfollow run paper_3link` (with trajectory.png)",
+}
+
+
+def medians(saved: dict) -> dict[str, float]:
+    """The median wall time [s] of each figure."""
+    return {k: statistics.median(v) for k, v in saved["runs_s"].items()}
+
+
+def verdicts(saved: dict) -> dict[str, bool]:
+    """Whether each target is met (its ratio to the baseline within it): of a fresh install only."""
+    if not saved["fresh"]:
+        return {}
+    med = medians(saved)
+    return {k: med[k] / med["baseline"] <= t for k, t in TARGETS.items() if k in med}
+
+
+def report(saved: dict) -> str:
     """The figures as a table, each with its ratio to the baseline."""
-    base = got["baseline"]
-    lines = [what, "", "| figure | wall [s] | × baseline | target |", "|---|---:|---:|---:|"]
-    targets = {"run": "≤ 4×", "first run": "≤ 6×"}
-    for key in ("baseline", "import", "run", "first run", "run --jit", "run + plot"):
-        if key in got:
-            lines.append(
-                f"| {key} | {got[key]:.2f} | {got[key] / base:.1f}× | {targets.get(key, '')} |"
-            )
+    med = medians(saved)
+    base = med["baseline"]
+    lines = [
+        f"{saved['environment']}; medians of {saved['repeat']}",
+        "",
+        "| figure | wall [s] | × baseline | target |",
+        "|---|---:|---:|---:|",
+    ]
+    for key in FIGURES:
+        if key in med:
+            target = f"≤ {TARGETS[key]:g}×" if key in TARGETS else ""
+            lines.append(f"| {key} | {med[key]:.2f} | {med[key] / base:.1f}× | {target} |")
     return "\n".join(lines)
+
+
+def blocks(saved: dict) -> dict[str, str]:
+    """docs/performance.md's start-up table and verdicts, from a saved run (``--save``)."""
+    med = medians(saved)
+    base = med["baseline"]
+    met = verdicts(saved)
+    lines = ["| figure | wall [s] | × baseline | target |", "|---|---:|---:|---|"]
+    for key, what in FIGURES.items():
+        if key not in med:
+            continue
+        ratio = med[key] / base
+        target = ""
+        if key in met:
+            target = f"≤ {TARGETS[key]:g}×: " + ("met" if met[key] else "**not met**")
+        shown = f"**{ratio:.2f}×**" if key in met else f"{ratio:.2f}×"
+        lines.append(f"| {what} | {med[key]:.2f} | {shown} | {target} |")
+    if not met:
+        summary = "The targets are those of a fresh install (`--fresh`)."
+    elif all(met.values()):
+        summary = "Both targets are met." if len(met) == 2 else "The target is met."
+    else:
+        missed = [k for k, ok in met.items() if not ok]
+        summary = (
+            "Not met: "
+            + ", ".join(
+                f"{FIGURES[k]} takes {med[k] / base:.2f}× the baseline (target ≤ {TARGETS[k]:g}×)"
+                for k in missed
+            )
+            + "."
+        )
+    notes = [summary]
+    if "run --jit" in med:
+        faster = med["run --jit"] < med["run"]
+        notes.append(
+            "With the compiled kernels (`--jit`) this run is "
+            + ("faster" if faster else "slower")
+            + f" ({med['run --jit'] / base:.2f}× against {med['run'] / base:.2f}×): numba's import "
+            "and the load of its cache cost "
+            + ("less" if faster else "more")
+            + " than the kernels save on 8001 steps."
+        )
+    firsts = " (the first run after the install: once)" if "first run" in med else ""
+    head = (
+        f"{saved['environment']}: medians of {saved['repeat']} runs of each figure, "
+        f"interleaved with the baseline{firsts}."
+    )
+    text = "\n".join(
+        [head, "", *lines, "", " ".join(notes), "", benchmachine.where(saved["machine"])]
+    )
+    return {"startup" if saved["fresh"] else "startup_dev": text}
 
 
 def main() -> int:
@@ -102,7 +192,17 @@ def main() -> int:
     )
     parser.add_argument("--repeat", type=int, default=7, help="runs per figure (default 7)")
     parser.add_argument("--fresh", metavar="REQUIREMENT", help="install this in a fresh venv first")
+    parser.add_argument("--save", metavar="FILE", help="save the figures (and the machine) as JSON")
+    parser.add_argument("--from", dest="saved", metavar="FILE", help="report saved figures")
+    parser.add_argument("--blocks", metavar="DIR", help="with --from: the docs' blocks as JSON")
     args = parser.parse_args()
+    if args.saved:
+        saved = json.loads(Path(args.saved).read_text())
+        print(json.dumps(blocks(saved), ensure_ascii=False) if args.blocks else report(saved))
+        return 0
+    if args.blocks:
+        parser.error("--blocks renders saved figures: give --from FILE")
+    load_before = benchmachine.load()
     with tempfile.TemporaryDirectory(prefix="pinfollow-startup-") as tmp:
         work = Path(tmp) / "work"
         work.mkdir()
@@ -116,15 +216,25 @@ def main() -> int:
             subprocess.run(
                 [str(python), "-m", "pip", "install", "--quiet", requirement], check=True
             )
-            got = measure(python, args.repeat, work, first=True)
-            what = f"fresh venv, pip install {args.fresh}; medians of {args.repeat}"
+            load_before = benchmachine.load()  # the install's own load aside
+            runs = measure(python, args.repeat, work, first=True)
+            what = f"A fresh venv with `pip install {Path(args.fresh).name}` (the default install)"
         else:
             python = Path(sys.executable)
             if shutil.which("pinfollow", path=str(python.parent)) is None:
                 parser.error(f"no pinfollow command beside {python}")
-            got = measure(python, args.repeat, work, first=False)
-            what = f"{sys.prefix}; medians of {args.repeat}"
-    print(report(got, what))
+            runs = measure(python, args.repeat, work, first=False)
+            what = "The development environment (an editable install with its extras)"
+        saved = {
+            "environment": what,
+            "fresh": bool(args.fresh),
+            "repeat": args.repeat,
+            "runs_s": runs,
+            "machine": benchmachine.machine(load_before, python),
+        }
+    print(report(saved))
+    if args.save:
+        Path(args.save).write_text(json.dumps(saved, indent=2, ensure_ascii=False) + "\n")
     return 0
 
 

@@ -35,8 +35,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import statistics
 import sys
 import time
@@ -48,6 +46,9 @@ import pinocchio as pin
 import pinfollow as pf
 from pinfollow.control.guard import Guard
 from pinfollow.fast import kernels
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import benchmachine  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 MODELS = {
@@ -264,24 +265,9 @@ def blocks(results: dict) -> dict[str, str]:
     }
 
 
-def machine() -> dict[str, str]:
-    """What the figures were measured on."""
-    cpu = platform.processor() or "?"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {
-        "cpu": cpu,
-        "cores": str(os.cpu_count()),
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "pinocchio": pin.__version__,
-        "kernels": kernels.status(),
-    }
+def machine(load_before: float) -> dict[str, object]:
+    """What the figures were measured on (scripts/benchmachine.py) and how the kernels ran."""
+    return {**benchmachine.machine(load_before), "kernels": kernels.status()}
 
 
 def report(results: dict) -> str:
@@ -357,11 +343,12 @@ def main() -> int:
     if args.compare:
         print(compare(*args.compare))
         return 0
+    load_before = benchmachine.load()
     results: dict = {"machine": {}, "models": {}}
     for name in args.models or MODELS:
         results["models"][name] = bench_model(name, MODELS[name], args.calls)
     results["trials"] = {name: bench_trial(*TRIALS[name]) for name in TRIALS}
-    results["machine"] = machine()  # after the runs: how the kernels ran
+    results["machine"] = machine(load_before)  # after the runs: how the kernels ran
     print(report(results))
     if args.save:
         Path(args.save).write_text(json.dumps(results, indent=2) + "\n")
