@@ -107,7 +107,15 @@ def report(saved: dict) -> str:
 
 def blocks(saved: dict) -> dict[str, str]:
     """docs/performance.md's experiment block, from a saved run (``--save``)."""
-    text = "```\n" + report(saved) + "\n```\n\n" + benchmachine.where(saved["machine"])
+    f = figures(saved)
+    note = ""
+    if f["speedup"] > 2:
+        note = (
+            f"A speed-up of {f['speedup']:.2f}× with 2 jobs is more than 2 processes can give: "
+            "the machine's load changed between the two timings, so their ratio measures the "
+            "load as well as the pool. "
+        )
+    text = "```\n" + report(saved) + "\n```\n\n" + note + benchmachine.where(saved["machine"])
     return {"experiment": text}
 
 

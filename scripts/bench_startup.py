@@ -129,7 +129,7 @@ def report(saved: dict) -> str:
     ]
     for key in FIGURES:
         if key in med:
-            target = f"≤ {TARGETS[key]:g}×" if key in TARGETS else ""
+            target = f"≤ {TARGETS[key]:g}×" if key in TARGETS and saved["fresh"] else ""
             lines.append(f"| {key} | {med[key]:.2f} | {med[key] / base:.1f}× | {target} |")
     return "\n".join(lines)
 
@@ -139,18 +139,22 @@ def blocks(saved: dict) -> dict[str, str]:
     med = medians(saved)
     base = med["baseline"]
     met = verdicts(saved)
-    lines = ["| figure | wall [s] | × baseline | target |", "|---|---:|---:|---|"]
+    lines = ["| figure | wall [s] | × baseline |", "|---|---:|---:|"]
+    if met:
+        lines = [lines[0] + " target |", lines[1] + "---|"]
     for key, what in FIGURES.items():
         if key not in med:
             continue
         ratio = med[key] / base
-        target = ""
+        row = f"| {what} | {med[key]:.2f} | {ratio:.2f}× |"
         if key in met:
-            target = f"≤ {TARGETS[key]:g}×: " + ("met" if met[key] else "**not met**")
-        shown = f"**{ratio:.2f}×**" if key in met else f"{ratio:.2f}×"
-        lines.append(f"| {what} | {med[key]:.2f} | {shown} | {target} |")
+            verdict = "met" if met[key] else "**not met**"
+            row = f"| {what} | {med[key]:.2f} | **{ratio:.2f}×** | ≤ {TARGETS[key]:g}×: {verdict} |"
+        elif met:
+            row += "  |"
+        lines.append(row)
     if not met:
-        summary = "The targets are those of a fresh install (`--fresh`)."
+        summary = "The start-up targets are those of a fresh install (`--fresh`, above)."
     elif all(met.values()):
         summary = "Both targets are met." if len(met) == 2 else "The target is met."
     else:

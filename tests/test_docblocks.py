@@ -8,7 +8,9 @@ the slow suite, so that a number that drifted from the code fails a test.
 from __future__ import annotations
 
 import importlib.util
+import json
 import re
+import statistics
 import sys
 from pathlib import Path
 
@@ -98,3 +100,117 @@ def test_fast_blocks_hold_what_the_code_gives(command, tmp_path):
 @pytest.mark.parametrize("command", SLOW)
 def test_slow_blocks_hold_what_the_code_gives(command, tmp_path):
     check_command(command, tmp_path)
+
+
+#: performance.md's blocks rendered from the JSON its benchmarks saved (issue 23, item 1).
+PERFORMANCE_BLOCKS = {
+    ("python scripts/bench_startup.py --from docs/bench_startup.json", "startup"),
+    ("python scripts/bench_startup.py --from docs/bench_startup_dev.json", "startup_dev"),
+    ("python scripts/install_size.py --from docs/install_size.json", "install_size"),
+    ("python scripts/bench_leader_cap.py --from docs/bench_leader_cap.json", "leader_cap"),
+    ("python scripts/bench_sweep.py --from docs/bench_sweep.json", "sweep"),
+    ("python scripts/bench_experiment.py --from docs/bench_experiment.json", "experiment"),
+    ("python scripts/bench_cluster.py --from docs/bench_cluster.json", "sweep"),
+    ("python scripts/bench_cluster.py --from docs/bench_cluster.json", "first_result"),
+    ("python scripts/bench_cluster.py --from docs/bench_cluster_long.json", "sweep"),
+}
+#: Figures with a unit that performance.md's prose may hold outside its blocks: the targets
+#: and the simulated durations (set by the benchmarks, not measured), and matrix sizes.
+NOT_MEASURED = {"4×", "6×", "1.0 GB", "168 s", "200 s", "2 ×"}
+FIGURE_RE = re.compile(r"\d[\d ,.]*\s?(?:×|%|MB|GB|GiB|kB|µs|ms|s\b|x\b)")
+
+
+def prose_figures(page: Path) -> set[str]:
+    """The figures with a unit of a page outside its blocks, code and inline code."""
+    text = page.read_text(encoding="utf-8")
+    text = re.sub(r"<!-- made by.*?<!-- end -->", "", text, flags=re.S)
+    text = re.sub(r"```.*?```", "", text, flags=re.S)
+    text = re.sub(r"`[^`]*`", "", text)
+    return {m.group(0).strip() for m in FIGURE_RE.finditer(text)}
+
+
+def test_performance_and_cluster_pages_show_measurements_only_in_blocks():
+    """Start-up, install size, sweeps, the experiment, the cluster: each a block of its JSON,
+    which the page names; no measured figure left in the prose of performance.md or cluster.md."""
+    page = REPO / "docs" / "performance.md"
+    mine = {(b.command, b.name) for b in BLOCKS if b.page == page}
+    assert mine >= PERFORMANCE_BLOCKS
+    for command, _ in PERFORMANCE_BLOCKS:
+        saved = command.split("--from ")[1]
+        assert (REPO / saved).is_file(), f"{saved}: the JSON its block is rendered from"
+        assert f"--save {saved}" in re.sub(r"\s+", " ", page.read_text()), (
+            f"performance.md does not say which command saved {saved}"
+        )
+    assert prose_figures(page) <= NOT_MEASURED, prose_figures(page) - NOT_MEASURED
+    assert prose_figures(REPO / "docs" / "cluster.md") == set()
+
+
+def render(script: str, saved: dict, tmp_path: Path) -> dict[str, str]:
+    """The blocks ``scripts/<script>.py --from`` renders from ``saved`` (a tampered copy)."""
+    path = tmp_path / "saved.json"
+    path.write_text(json.dumps(saved))
+    return docblocks.generate(f"python scripts/{script}.py --from {path}", tmp_path)
+
+
+def saved_json(name: str) -> dict:
+    return json.loads((REPO / "docs" / name).read_text())
+
+
+def test_the_start_up_targets_are_said_met_only_when_the_ratios_are_within_them(tmp_path):
+    saved = saved_json("bench_startup.json")
+    base = statistics.median(saved["runs_s"]["baseline"])
+    saved["runs_s"]["run"] = [3.9 * base]
+    saved["runs_s"]["first run"] = [5.9 * base]
+    text = render("bench_startup", saved, tmp_path)["startup"]
+    assert "Both targets are met." in text and "not met" not in text
+    assert "| **3.90×** | ≤ 4×: met |" in text
+    saved["runs_s"]["run"] = [4.1 * base]
+    text = render("bench_startup", saved, tmp_path)["startup"]
+    assert "≤ 4×: **not met**" in text and "≤ 6×: met" in text
+    assert "Both targets are met" not in text
+    assert "takes 4.10× the baseline (target ≤ 4×)" in text
+
+
+def test_the_install_size_target_is_said_met_only_when_the_install_is_within_it(tmp_path):
+    saved = saved_json("install_size.json")
+    own = sum(v for k, v in saved["sizes"].items() if k in ("pip", "setuptools", "wheel"))
+    saved["sizes"] = {"pip": own, "example-robot-data": 999_000_000}
+    text = render("install_size", saved, tmp_path)["install_size"]
+    assert "**999 MB**" in text and "is met (1 MB under it)" in text
+    saved["sizes"]["numpy"] = 2_000_000
+    text = render("install_size", saved, tmp_path)["install_size"]
+    assert "**1001 MB**" in text and "is **not met** (1 MB over it)" in text
+
+
+def test_the_cluster_blocks_follow_from_the_timings(tmp_path):
+    saved = saved_json("bench_cluster.json")
+    saved["sweep"].update(local_s=[4.0, 5.0], cluster_s=[5.0, 6.0], identical=False)
+    fresh = {r["label"]: r for r in saved["first_result"]}
+    fresh["compiled + warm-up, empty numba cache"].update(first_s=6.0, next_s=[0.4, 0.5])
+    fresh["plain NumPy path (PINFOLLOW_NO_JIT=1)"].update(first_s=2.0, next_s=[1.4, 1.5])
+    made = render("bench_cluster", saved, tmp_path)
+    assert "throughput is 80.0% of the local pool's (the cluster took 1.00 s more)" in made["sweep"]
+    assert "**not** byte-identical" in made["sweep"]
+    # plain ahead while 2 + (n - 1) 1.4 < 6 + (n - 1) 0.4: n < 5
+    assert "fewer than 5 such runs" in made["first_result"]
+
+
+def test_a_block_says_when_the_load_exceeded_the_cores(tmp_path):
+    saved = saved_json("bench_sweep.json")
+    cores = saved["machine"]["cores"]
+    saved["machine"].update(load_before=cores + 0.5, load_after=0.1)
+    assert "The load exceeded the cores" in render("bench_sweep", saved, tmp_path)["sweep"]
+    saved["machine"].update(load_before=cores - 0.5, load_after=cores - 0.5)
+    text = render("bench_sweep", saved, tmp_path)["sweep"]
+    assert "The load exceeded the cores" not in text
+    assert f"load average {cores - 0.5:.1f} before and {cores - 0.5:.1f} after" in text
+
+
+def test_an_experiment_speed_up_beyond_two_jobs_is_said_to_measure_the_load(tmp_path):
+    saved = saved_json("bench_experiment.json")
+    saved.update(two_jobs_s=[20.0], one_job_s=[36.0])
+    text = render("bench_experiment", saved, tmp_path)["experiment"]
+    assert "speed-up 1.80x" in text and "more than 2 processes can give" not in text
+    saved.update(one_job_s=[60.0])
+    text = render("bench_experiment", saved, tmp_path)["experiment"]
+    assert "A speed-up of 3.00× with 2 jobs is more than 2 processes can give" in text
