@@ -65,6 +65,20 @@ def test_the_pages_have_blocks_for_the_figures_that_drifted_before():
     assert {("reproduction.md", n) for n in ("table", "claims", "limits", "khip")} <= where
 
 
+def test_the_fit_page_quotes_its_measured_results_from_blocks():
+    """personalisation.md's identifiability and 3-D human results are made by their scripts."""
+    where = {(b.page.name, b.command.split()[1], b.name) for b in BLOCKS}
+    ident = "scripts/fit_identifiability.py"
+    human = "scripts/fit_human_example.py"
+    assert {
+        ("personalisation.md", ident, "table"),
+        ("personalisation.md", ident, "bullets"),
+        ("personalisation.md", human, "commands"),
+        ("personalisation.md", human, "table"),
+        ("personalisation.md", human, "free_runs"),
+    } <= where
+
+
 HEAD = "<!-- made by: python scripts/doc_examples.py | did_you_mean -->"
 
 
