@@ -228,3 +228,23 @@ def test_an_experiment_speed_up_beyond_two_jobs_is_said_to_measure_the_load(tmp_
     saved.update(one_job_s=[60.0])
     text = render("bench_experiment", saved, tmp_path)["experiment"]
     assert "A speed-up of 3.00× with 2 jobs is more than 2 processes can give" in text
+
+
+#: Figures with a unit that personalisation.md's prose may hold outside its blocks: the
+#: recordings' checks and messages, the protocol, the defaults and the synthetic person's
+#: settings (not measured).
+FIT_NOT_MEASURED = {
+    "0.1 %", "0.01 s", "0.02 s", "2 s", "2 ×", "95 %", "1 %", "168 s", "10 %", "0.2 s", "10 s",
+}  # fmt: skip
+
+
+def test_the_fit_page_shows_measurements_only_in_blocks(tmp_path):
+    """No measured figure in personalisation.md's prose (its "## Figures" section aside, which
+    holds the benchmark's blocks)."""
+    text = (REPO / "docs" / "personalisation.md").read_text(encoding="utf-8")
+    start = text.index("\n## Figures\n")
+    end = text.index("\n## ", start + 1)
+    cut = tmp_path / "personalisation.md"
+    cut.write_text(text[:start] + text[end:], encoding="utf-8")
+    found = prose_figures(cut)
+    assert found <= FIT_NOT_MEASURED, found - FIT_NOT_MEASURED
