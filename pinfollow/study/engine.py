@@ -36,7 +36,7 @@ from ..bridge.timing import LatencyHistogram, NoCyclicGC, RateMeter, Ticker
 from ..errors import MeasurementError
 from ..sim.scenario import Scenario
 from ..sim.trajectory import Trajectory, coordinate_names
-from .inputs import PersonInput
+from .inputs import PersonInput, Reading
 from .protocol import Block
 from .scene import ChainView
 
@@ -283,9 +283,7 @@ class Loop:
             "input": self.person.name,
             "input_stalled": stalled,
             "input_silence": silence if math.isfinite(silence) else -1.0,
-            "markers": None
-            if reading is None or math.isnan(reading.residual)
-            else {"occluded": list(reading.occluded), "residual_mm": 1000.0 * reading.residual},
+            "markers": _marker_quality(reading) if self.person.has_markers else None,
             "latency": lat,
             "page_connected": self.page_connected(),
             "page_fps": fps,
@@ -665,6 +663,23 @@ def _q_indices(model: pin.Model, names: list[str]) -> np.ndarray:
         j = model.joints[model.getJointId(name)]
         out.extend(range(j.idx_q, j.idx_q + j.nq))
     return np.asarray(out, dtype=int)
+
+
+def _marker_quality(reading: Reading | None) -> dict[str, Any] | None:
+    """The operator's marker quality: the markers not seen, the IK's residual [mm], the hold.
+
+    ``residual_mm`` is ``None`` when no marker was seen (the RMS of nothing); ``held``: the
+    seen markers did not determine every joint, the pose is held. ``None`` before the
+    first sample.
+    """
+    if reading is None:
+        return None
+    residual = 1000.0 * reading.residual
+    return {
+        "occluded": list(reading.occluded),
+        "residual_mm": residual if math.isfinite(residual) else None,
+        "held": bool(reading.held),
+    }
 
 
 def _ms(h: LatencyHistogram | None) -> dict[str, float | None]:

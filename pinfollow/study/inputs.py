@@ -71,11 +71,14 @@ class PersonInput(ABC):
         name: What ``--input`` named (``sim``, ``lsl``, a file).
         simulated: The person is the config's simulated participant.
         measured: The joints the input measures (names).
+        has_markers: The input is markers through the marker IK (the operator's page shows
+            their quality).
     """
 
     name = "input"
     simulated = False
     measured: tuple[str, ...] = ()
+    has_markers = False
 
     def begin_block(self, scenario: Scenario, q0: np.ndarray) -> None:  # noqa: B027
         """A block starts with ``scenario`` (its condition), the chain at ``q0``."""

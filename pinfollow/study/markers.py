@@ -84,6 +84,7 @@ class MarkerInput(PersonInput):
     """
 
     rate: float | None = None
+    has_markers = True
 
     def __init__(self, ik: MarkerIK):
         self.ik = ik

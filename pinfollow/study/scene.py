@@ -3,7 +3,8 @@
 The chain is the path of joints from the model's root to the task frame's joint, then
 the task frame itself (the hand). A task on two world axes (the sagittal plane's ``x, z``
 of the paper's arm) is drawn in those two axes; any other task in 3-D, seen by a fixed
-perspective camera.
+perspective (pinhole) camera behind the person, over the shoulder of the reaching arm
+(:func:`camera`): the person's right is the screen's right, the targets lie ahead.
 """
 
 from __future__ import annotations
@@ -17,6 +18,12 @@ import pinocchio as pin
 TARGET_RADIUS = 0.02
 #: Margin around the chain's reach and the targets in the view [m].
 VIEW_MARGIN = 0.05
+#: The 3-D camera's angle from straight behind the person towards the reaching arm [rad].
+CAMERA_SIDE = 0.6
+#: The 3-D camera's elevation above the horizontal [rad].
+CAMERA_ELEVATION = 0.45
+#: The 3-D camera's distance from the view's centre, in half-extents of the view.
+CAMERA_DISTANCE = 3.0
 
 
 class ChainView:
@@ -80,9 +87,68 @@ class ChainView:
         every = np.vstack(shown)
         margin = 0.25 * reach + VIEW_MARGIN
         lo, hi = every.min(axis=0) - margin, every.max(axis=0) + margin
-        return {
+        out: dict[str, Any] = {
             "dims": self.dims,
             "axes": ["xyz"[a] for a in self.axes],
             "bounds": {"min": lo.tolist(), "max": hi.tolist()},
             "target_radius": TARGET_RADIUS,
         }
+        if self.dims == 3:
+            out["camera"] = camera(pts[0], pts[-1], np.vstack(shown[1:]), lo, hi)
+        return out
+
+
+def camera(
+    base: np.ndarray, hand: np.ndarray, targets: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> dict[str, Any]:
+    """The 3-D page's pinhole camera: where it stands, what it looks at, what it frames.
+
+    The person faces the targets: *ahead* is the horizontal direction from the chain's
+    base to the targets' centre (to the hand when they are above the base). The camera
+    stands behind the person, turned by :data:`CAMERA_SIDE` towards the side of the
+    reaching hand and raised by :data:`CAMERA_ELEVATION`, :data:`CAMERA_DISTANCE`
+    half-extents from the view's centre, and looks at that centre with the world's z up.
+
+    A point ``p`` is seen at ``(u, v) = (r·(p−eye), s·(p−eye)) / (f·(p−eye))`` with ``f``
+    the unit vector from the eye to the centre, ``r = f × z / |f × z|`` (the screen's
+    right) and ``s = r × f`` (its up). ``window`` is the box of the eight corners of the
+    view's bounds in ``(u, v)``: the page scales it to fill its canvas.
+
+    Args:
+        base: The chain's first joint [m] (3,).
+        hand: The hand at the start [m] (3,).
+        targets: Every target [m] (G × 3).
+        lo: The view's lower bounds [m] (3,).
+        hi: The view's upper bounds [m] (3,).
+    """
+    ahead = np.mean(targets, axis=0)[:2] - base[:2] if len(targets) else np.zeros(2)
+    if np.linalg.norm(ahead) < 1e-6:
+        ahead = hand[:2] - base[:2]
+    if np.linalg.norm(ahead) < 1e-6:
+        ahead = np.array([1.0, 0.0])
+    ahead = ahead / np.linalg.norm(ahead)
+    reach = hand[:2] - base[:2]
+    side = float(ahead[0] * reach[1] - ahead[1] * reach[0])  # > 0: the hand on the left
+    turn = CAMERA_SIDE if side <= 0.0 else -CAMERA_SIDE  # behind-right for a right hand
+    c, s = np.cos(turn), np.sin(turn)
+    back = -np.array([c * ahead[0] - s * ahead[1], s * ahead[0] + c * ahead[1]])
+    centre = (lo + hi) / 2.0
+    distance = CAMERA_DISTANCE * float(np.max(hi - lo)) / 2.0
+    eye = centre + distance * np.array(
+        [np.cos(CAMERA_ELEVATION) * back[0], np.cos(CAMERA_ELEVATION) * back[1],
+         np.sin(CAMERA_ELEVATION)]
+    )  # fmt: skip
+    f = (centre - eye) / np.linalg.norm(centre - eye)
+    r = np.cross(f, [0.0, 0.0, 1.0])
+    r /= np.linalg.norm(r)
+    up = np.cross(r, f)
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                        for z in (lo[2], hi[2])])  # fmt: skip
+    rel = corners - eye
+    uv = np.stack([rel @ r, rel @ up], axis=1) / (rel @ f)[:, None]
+    return {
+        "eye": eye.tolist(),
+        "center": centre.tolist(),
+        "up": [0.0, 0.0, 1.0],
+        "window": {"min": uv.min(axis=0).tolist(), "max": uv.max(axis=0).tolist()},
+    }

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import socket
 import subprocess
 import sys
@@ -12,7 +13,21 @@ from pathlib import Path
 import yaml
 
 REPO = Path(__file__).resolve().parents[2]
+HERE = Path(__file__).resolve().parent
 EXPERIMENT = REPO / "configs" / "experiment_3link.yaml"
+#: The paper's four marker clusters on the 3-link arm (frames of urdf/sagittal_arm.urdf).
+ARM_MARKERS = {
+    "set": {
+        "HIP": {"frame": "trunk", "at": [0.05, -0.10, 0.08]},
+        "SHOULDER": {"frame": "trunk", "at": [0.0, -0.12, 0.60]},
+        "ELBOW": {"frame": "upper_arm", "at": [0.0, -0.06, 0.30]},
+        "WRIST": {"frame": "forearm", "at": [0.0, -0.04, 0.25]},
+    },
+    # a Y-up capture volume standing in the model's Z-up world
+    "world": {"xyz": [-2.0, 0.5, 0.0], "rpy": [1.5707963267948966, 0.0, 0.0]},
+}
+#: What would tell the participant the condition (or the follower of a validation target).
+REVEALING = re.compile(r"\b(HC|FE|SS|PC|PC-S|PC-N|validation|personal|default|training)\b")
 
 
 def short_config(tmp_path: Path, targets: int = 2, hold: float = 1.0, **top: object) -> Path:
@@ -64,3 +79,29 @@ def wait_for(predicate, timeout: float, what: str, every: float = 0.05):  # noqa
             return value
         time.sleep(every)
     raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+def launch_mocap_outlet(config: Path, name: str, rate: float, *args: str) -> subprocess.Popen:
+    """``mocap_outlet.py`` (a real LSL ``Mocap`` outlet, 120 s long), starting."""
+    return subprocess.Popen(
+        [sys.executable, str(HERE / "mocap_outlet.py"), str(config), name, "120", str(rate), *args],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+
+
+def outlet_ready(proc: subprocess.Popen) -> subprocess.Popen:
+    """Wait until the outlet of :func:`launch_mocap_outlet` exists."""
+    assert proc.stdout is not None
+    assert proc.stdout.readline().strip() == "ready", proc.stderr.read() if proc.stderr else ""
+    return proc
+
+
+def start_mocap_outlet(config: Path, name: str, rate: float, *args: str) -> subprocess.Popen:
+    """``mocap_outlet.py`` (a real LSL ``Mocap`` outlet, 120 s long) once its outlet exists."""
+    return outlet_ready(launch_mocap_outlet(config, name, rate, *args))
+
+
+def stop(proc: subprocess.Popen) -> None:
+    """End a child process this test started."""
+    proc.terminate()
+    proc.wait(timeout=10)

@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 import os
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
-from study_helpers import read_session, run_study, short_config
+from study_helpers import (
+    ARM_MARKERS,
+    read_session,
+    run_study,
+    short_config,
+    start_mocap_outlet,
+    stop,
+)
 
 import pinfollow as pf
 from pinfollow.mocap import MarkerIK, MarkerSet
@@ -24,18 +28,6 @@ from pinfollow.study.markers import even_frames
 pytest.importorskip("pylsl")
 pytest.importorskip("ezc3d")
 
-HERE = Path(__file__).resolve().parent
-#: The paper's four marker clusters on the 3-link arm (frames of urdf/sagittal_arm.urdf).
-ARM_MARKERS = {
-    "set": {
-        "HIP": {"frame": "trunk", "at": [0.05, -0.10, 0.08]},
-        "SHOULDER": {"frame": "trunk", "at": [0.0, -0.12, 0.60]},
-        "ELBOW": {"frame": "upper_arm", "at": [0.0, -0.06, 0.30]},
-        "WRIST": {"frame": "forearm", "at": [0.0, -0.04, 0.25]},
-    },
-    # a Y-up capture volume standing in the model's Z-up world
-    "world": {"xyz": [-2.0, 0.5, 0.0], "rpy": [1.5707963267948966, 0.0, 0.0]},
-}
 LIVE = ["--unattended", "--rest", "0.5", "--display", "127.0.0.1:0", "--no-lsl", "--training", "0",
         "--no-personalise"]  # fmt: skip
 RATE = 100.0
@@ -47,18 +39,11 @@ def config(tmp_path_factory):
 
 
 def _outlet(config, name, *args):
-    proc = subprocess.Popen(
-        [sys.executable, str(HERE / "mocap_outlet.py"), str(config), name, "120", str(RATE), *args],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    assert proc.stdout is not None
-    assert proc.stdout.readline().strip() == "ready", proc.stderr.read() if proc.stderr else ""
-    return proc
+    return start_mocap_outlet(config, name, RATE, *args)
 
 
 def _stop(proc):
-    proc.terminate()
-    proc.wait(timeout=10)
+    stop(proc)
 
 
 def _solved(config, trial: MarkerTrial) -> np.ndarray:

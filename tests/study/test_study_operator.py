@@ -8,13 +8,19 @@ then the session aborted. Nothing the participant's page receives names a condit
 
 from __future__ import annotations
 
-import re
 import subprocess
 import time
 
 import numpy as np
 import pytest
-from study_helpers import free_port, read_session, short_config, study_command, wait_for
+from study_helpers import (
+    REVEALING,
+    free_port,
+    read_session,
+    short_config,
+    study_command,
+    wait_for,
+)
 
 from pinfollow.sim.trajectory import Trajectory
 from pinfollow.viz.snapshot import find_chromium
@@ -26,9 +32,6 @@ from cdp import Browser  # noqa: E402
 
 HOLD = 2.0
 REST = 4.0
-#: What would tell the participant the condition (or the follower of a validation target).
-REVEALING = re.compile(r"\b(HC|FE|SS|PC|PC-S|PC-N|validation|personal|default|training)\b")
-
 COLLECT = """
 window.__seen = [];
 const __probe = new EventSource('/events');
