@@ -1,11 +1,13 @@
 """The screens of docs/study.md: the participant's page in a block and at rest, the operator's.
 
     python scripts/study_screens.py            # writes docs/study_participant.png,
-                                               # docs/study_rest.png, docs/study_operator.png
+                                               # docs/study_rest.png, docs/study_operator.png,
+                                               # docs/study_participant_3d.png
 
 A real session of configs/experiment_3link.yaml (two targets of 3 s, condition PC, the
 simulated participant in real time) with its pages in headless Chromium, driven over the
-DevTools protocol (tests/study/cdp.py; needs the extra ``viz`` for tornado).
+DevTools protocol (tests/study/cdp.py; needs the extra ``viz`` for tornado); then one of
+configs/human_participant_elbow.yaml (a 3-D task: two targets of 2 s) for the 3-D page.
 """
 
 from __future__ import annotations
@@ -24,6 +26,13 @@ sys.path.insert(0, str(REPO / "tests" / "study"))
 
 from cdp import Browser  # noqa: E402
 from study_helpers import free_port, short_config, study_command, wait_for  # noqa: E402
+
+SCREENS = (
+    "study_participant.png",
+    "study_rest.png",
+    "study_operator.png",
+    "study_participant_3d.png",
+)
 
 
 def post(port: int, action: str) -> None:
@@ -82,9 +91,37 @@ def main() -> int:
                     b.close()
             if proc.poll() is None:
                 proc.kill()
-    for name in ("study_participant.png", "study_rest.png", "study_operator.png"):
+        human = REPO / "configs" / "human_participant_elbow.yaml"
+        screen_3d(human, folder / "study3d", out / "study_participant_3d.png")
+    for name in SCREENS:
         print(out / name)
     return 0
+
+
+def screen_3d(config: Path, folder: Path, png: Path) -> None:
+    """The participant's page of a 3-D task, late in the second target's hold."""
+    port = free_port()
+    cmd = study_command(config, folder, "P07", "--conditions", "PC", "--training", "0",
+                        "--no-personalise", "--no-lsl", "--rest", "0",
+                        "--display", f"127.0.0.1:{port}",
+                        "--set", "task.target_duration=2.0")  # fmt: skip
+    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL)
+    page = None
+    try:
+        wait_for(lambda: up(port), 60, "the session's pages")
+        page = Browser(f"http://127.0.0.1:{port}/", size=(960, 600))
+        wait_for(lambda: page.evaluate("scene !== null"), 30, "the scene")
+        post(port, "start")
+        wait_for(lambda: page.evaluate("latest && latest.mode === 'block' && latest.t >= 3.5"),
+                 30, "the second target")  # fmt: skip
+        page.screenshot(png)
+        post(port, "abort")
+        proc.wait(timeout=60)
+    finally:
+        if page is not None:
+            page.close()
+        if proc.poll() is None:
+            proc.kill()
 
 
 if __name__ == "__main__":

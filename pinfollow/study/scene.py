@@ -94,20 +94,22 @@ class ChainView:
             "target_radius": TARGET_RADIUS,
         }
         if self.dims == 3:
-            out["camera"] = camera(pts[0], pts[-1], np.vstack(shown[1:]), lo, hi)
+            out["camera"] = camera(pts, np.vstack(shown[1:]), lo, hi)
         return out
 
 
 def camera(
-    base: np.ndarray, hand: np.ndarray, targets: np.ndarray, lo: np.ndarray, hi: np.ndarray
+    chain: np.ndarray, targets: np.ndarray, lo: np.ndarray, hi: np.ndarray
 ) -> dict[str, Any]:
     """The 3-D page's pinhole camera: where it stands, what it looks at, what it frames.
 
     The person faces the targets: *ahead* is the horizontal direction from the chain's
     base to the targets' centre (to the hand when they are above the base). The camera
-    stands behind the person, turned by :data:`CAMERA_SIDE` towards the side of the
-    reaching hand and raised by :data:`CAMERA_ELEVATION`, :data:`CAMERA_DISTANCE`
-    half-extents from the view's centre, and looks at that centre with the world's z up.
+    stands behind the person, turned by :data:`CAMERA_SIDE` towards the side the chain
+    lies on, seen from its base along *ahead* (the side of the reaching arm's shoulder:
+    the sum of the chain's points' signed distances from that line), raised by
+    :data:`CAMERA_ELEVATION`, :data:`CAMERA_DISTANCE` half-extents from the view's centre,
+    and looks at that centre with the world's z up.
 
     A point ``p`` is seen at ``(u, v) = (r·(p−eye), s·(p−eye)) / (f·(p−eye))`` with ``f``
     the unit vector from the eye to the centre, ``r = f × z / |f × z|`` (the screen's
@@ -115,21 +117,21 @@ def camera(
     view's bounds in ``(u, v)``: the page scales it to fill its canvas.
 
     Args:
-        base: The chain's first joint [m] (3,).
-        hand: The hand at the start [m] (3,).
+        chain: The chain's points at the start, from its base to the hand [m] (n × 3).
         targets: Every target [m] (G × 3).
         lo: The view's lower bounds [m] (3,).
         hi: The view's upper bounds [m] (3,).
     """
+    base, hand = chain[0], chain[-1]
     ahead = np.mean(targets, axis=0)[:2] - base[:2] if len(targets) else np.zeros(2)
     if np.linalg.norm(ahead) < 1e-6:
         ahead = hand[:2] - base[:2]
     if np.linalg.norm(ahead) < 1e-6:
         ahead = np.array([1.0, 0.0])
     ahead = ahead / np.linalg.norm(ahead)
-    reach = hand[:2] - base[:2]
-    side = float(ahead[0] * reach[1] - ahead[1] * reach[0])  # > 0: the hand on the left
-    turn = CAMERA_SIDE if side <= 0.0 else -CAMERA_SIDE  # behind-right for a right hand
+    off = chain[:, :2] - base[:2]
+    side = float(np.sum(ahead[0] * off[:, 1] - ahead[1] * off[:, 0]))  # > 0: on the left
+    turn = CAMERA_SIDE if side <= 0.0 else -CAMERA_SIDE  # behind-right for a right arm
     c, s = np.cos(turn), np.sin(turn)
     back = -np.array([c * ahead[0] - s * ahead[1], s * ahead[0] + c * ahead[1]])
     centre = (lo + hi) / 2.0

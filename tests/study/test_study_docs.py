@@ -10,7 +10,9 @@ from study_helpers import REPO
 
 PIL = pytest.importorskip("PIL.Image")
 DOC = REPO / "docs" / "study.md"
-SCREENS = ("study_participant.png", "study_rest.png", "study_operator.png")
+SCREENS = (
+    "study_participant.png", "study_rest.png", "study_operator.png", "study_participant_3d.png",
+)  # fmt: skip
 
 
 def _count(path, rgb, tol=12):
@@ -25,11 +27,14 @@ def test_the_screens_are_the_scripts_and_are_shown():
         assert f"]({name})" in text
         assert (REPO / "docs" / name).is_file()
         assert name in (REPO / "scripts" / "study_screens.py").read_text()
-    block = REPO / "docs" / "study_participant.png"
-    # the chain (light grey), the hand (orange) and the target's ring (green)
-    assert _count(block, (0xD0, 0xD4, 0xD8)) > 500
-    assert _count(block, (0xF3, 0x9C, 0x12)) > 20
-    assert _count(block, (0x2E, 0xCC, 0x71)) > 50
+    for name in ("study_participant.png", "study_participant_3d.png"):
+        block = REPO / "docs" / name
+        # the chain (light grey), the hand (orange) and the target's ring (green)
+        assert _count(block, (0xD0, 0xD4, 0xD8)) > 500
+        assert _count(block, (0xF3, 0x9C, 0x12)) > 20
+        assert _count(block, (0x2E, 0xCC, 0x71)) > 50
+    # the 3-D page: the target's shadow on the floor (dark green)
+    assert _count(REPO / "docs" / "study_participant_3d.png", (0x1E, 0x5E, 0x3B), tol=4) > 20
     rest = REPO / "docs" / "study_rest.png"
     # the rest screen: neither the hand nor the target
     assert _count(rest, (0xF3, 0x9C, 0x12)) == 0 and _count(rest, (0x2E, 0xCC, 0x71)) == 0
