@@ -1,8 +1,9 @@
 """What the participant's page draws: the chain from its base to the hand, in 2-D or 3-D.
 
 The chain is the path of joints from the model's root to the task frame's joint, then
-the task frame itself (the hand). A task on two world axes (the sagittal plane's ``x, z``
-of the paper's arm) is drawn in those two axes; any other task in 3-D, seen by a fixed
+the task frame itself (the hand). A planar chain — a task on two world axes (the sagittal
+plane's ``x, z`` of the paper's arm) and a chain that moves only in that plane
+(:func:`moves_in_plane`) — is drawn in those two axes; any other in 3-D, seen by a fixed
 perspective (pinhole) camera behind the person, over the shoulder of the reaching arm
 (:func:`camera`): the person's right is the screen's right, the targets lie ahead.
 """
@@ -46,7 +47,9 @@ class ChainView:
             j = int(model.parents[j])
         self.joints = joints[::-1]  # from the root outwards
         axes = [int(a) for a in axis_index]
-        self.dims = 2 if len(axes) == 2 else 3
+        j_hand = int(model.frames[frame_id].parentJoint)
+        planar = len(axes) == 2 and moves_in_plane(model, self.data, j_hand, axes)
+        self.dims = 2 if planar else 3
         self.axes = axes if self.dims == 2 else [0, 1, 2]
 
     def points(self, q: np.ndarray) -> tuple[list[list[float]], list[float]]:
@@ -96,6 +99,31 @@ class ChainView:
         if self.dims == 3:
             out["camera"] = camera(pts, np.vstack(shown[1:]), lo, hi)
         return out
+
+
+def moves_in_plane(model: pin.Model, data: pin.Data, joint: int, axes: list[int]) -> bool:
+    """Whether every joint from the root to ``joint`` keeps the chain in planes of ``axes``.
+
+    A joint's motion keeps every point's coordinate along the plane's normal ``n`` (the
+    world axis not in ``axes``) when its twist at the world's origin, ``(v, ω)``, has
+    ``n·v = 0`` and ``n × ω = 0`` (the velocity of a point ``p`` is ``v + ω × p``, and
+    ``n·(ω × p) = p·(n × ω)``). Checked at the neutral configuration on the columns of
+    the joint's world Jacobian; for revolute and prismatic joints that is every
+    configuration: turning about axes parallel to ``n`` and sliding within the plane keep
+    the joints further out parallel to ``n`` and within the plane.
+
+    Args:
+        model: The Pinocchio model.
+        data: Its data (overwritten).
+        joint: The hand's joint.
+        axes: Two distinct world axes (indices into x, y, z).
+    """
+    normal = np.zeros(3)
+    normal[({0, 1, 2} - set(axes)).pop()] = 1.0
+    pin.computeJointJacobians(model, data, pin.neutral(model))
+    jac = pin.getJointJacobian(model, data, joint, pin.ReferenceFrame.WORLD)
+    v, w = jac[:3], jac[3:]
+    return bool(np.all(np.abs(normal @ v) < 1e-9) and np.all(np.abs(np.cross(normal, w.T)) < 1e-9))
 
 
 def camera(

@@ -9,13 +9,14 @@ import json
 import math
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from study_helpers import REPO, short_config
 
 import pinfollow as pf
 from pinfollow.study.engine import _marker_quality
 from pinfollow.study.inputs import Reading
-from pinfollow.study.scene import CAMERA_ELEVATION, ChainView
+from pinfollow.study.scene import CAMERA_ELEVATION, ChainView, moves_in_plane
 
 HUMAN = REPO / "configs" / "human_participant_elbow.yaml"
 
@@ -49,6 +50,56 @@ def test_a_planar_task_is_drawn_in_its_plane(tmp_path):
     assert "camera" not in scene
     lo, hi = np.array(scene["bounds"]["min"]), np.array(scene["bounds"]["max"])
     assert np.all(targets >= lo) and np.all(targets <= hi)
+
+
+def test_a_task_on_two_axes_of_a_chain_that_leaves_their_plane_is_drawn_in_3d(human):
+    # the 3-D human's hand on x and z only: its trunk and shoulder turn out of that plane
+    sc, _, _, _ = human
+    view = ChainView(sc.robot.model, sc.task.frame_id, np.array([0, 2]))
+    assert view.dims == 3 and view.axes == [0, 1, 2]
+
+
+def _arm(*joints):
+    """A chain of joints (kind, axis) 0.3 m apart along x, with a hand at its end."""
+    model = pin.Model()
+    parent = 0
+    for i, (kind, axis) in enumerate(joints):
+        place = pin.SE3(np.eye(3), np.array([0.3 if i else 0.0, 0.0, 0.0]))
+        joint = pin.JointModelRevoluteUnaligned(*axis) if kind == "R" else (
+            pin.JointModelPrismaticUnaligned(*axis))  # fmt: skip
+        parent = model.addJoint(parent, joint, place, f"j{i}")
+    frame = model.addFrame(
+        pin.Frame(
+            "hand", parent, 0, pin.SE3(np.eye(3), np.array([0.3, 0, 0])), pin.FrameType.OP_FRAME
+        )
+    )
+    return model, frame
+
+
+@pytest.mark.parametrize(
+    ("joints", "planar"),
+    [
+        ([("R", (0, 1, 0)), ("R", (0, 1, 0)), ("R", (0, 1, 0))], True),  # the paper's arm
+        ([("R", (0, -1, 0)), ("P", (1, 0, 1)), ("R", (0, 1, 0))], True),  # slides in x-z
+        ([("R", (0, 1, 0)), ("R", (1, 0, 0)), ("R", (0, 1, 0))], False),  # turns about x
+        ([("R", (0, 1, 0)), ("P", (0, 1, 0))], False),  # slides along y
+        ([("R", (0, 1, 0)), ("R", (0, 1, 1e-3))], False),  # an axis off by a milliradian
+    ],
+)
+def test_a_chain_is_planar_when_every_joint_keeps_it_in_the_plane(joints, planar):
+    model, frame = _arm(*[(k, np.array(a) / np.linalg.norm(a)) for k, a in joints])
+    joint = int(model.frames[frame].parentJoint)
+    assert moves_in_plane(model, model.createData(), joint, [0, 2]) is planar
+    assert ChainView(model, frame, np.array([0, 2])).dims == (2 if planar else 3)
+    # and a check of the claim at a configuration away from the neutral one: the points
+    # keep their y (planar) or not
+    data = model.createData()
+    ys = []
+    for q in (pin.neutral(model), np.linspace(0.4, 1.1, model.nq)):
+        pin.forwardKinematics(model, data, q)
+        pin.updateFramePlacements(model, data)
+        ys.append(data.oMf[frame].translation[1])
+    assert bool(abs(ys[1] - ys[0]) < 1e-12) is planar
 
 
 def test_a_3d_task_is_seen_from_behind_the_person_over_the_reaching_arm(human):
