@@ -12,6 +12,7 @@ PIL = pytest.importorskip("PIL.Image")
 DOC = REPO / "docs" / "study.md"
 SCREENS = (
     "study_participant.png", "study_rest.png", "study_operator.png", "study_participant_3d.png",
+    "study_operator_markers.png",
 )  # fmt: skip
 
 
@@ -33,6 +34,8 @@ def test_the_screens_are_the_scripts_and_are_shown():
         assert _count(block, (0xD0, 0xD4, 0xD8)) > 500
         assert _count(block, (0xF3, 0x9C, 0x12)) > 20
         assert _count(block, (0x2E, 0xCC, 0x71)) > 50
+    # the operator's page with a marker not seen: its line in the warning's red
+    assert _count(REPO / "docs" / "study_operator_markers.png", (0xB0, 0x00, 0x20), tol=16) > 1500
     # the 3-D page: the target's shadow on the floor (dark green)
     assert _count(REPO / "docs" / "study_participant_3d.png", (0x1E, 0x5E, 0x3B), tol=4) > 20
     rest = REPO / "docs" / "study_rest.png"
