@@ -406,7 +406,6 @@ class Loop:
             s.leader.reset()
             s.controller.reset()
         q_start = np.array(sc.q0, dtype=float)
-        self.person.begin_block(sc, q_start)
         q_follow = q_start[foll_q].copy()
         q_prev: np.ndarray | None = None
         J_prev: np.ndarray | None = None
@@ -450,7 +449,17 @@ class Loop:
                 info={"n_targets": len(targets), "target_duration": hold, **ctrl.run_info()},
             )  # fmt: skip
 
-        quiet = NoCyclicGC().__enter__()  # a collection's pause is the length of a tick
+        # a collection's pause is the length of a tick (or several): it comes first, then the
+        # block's clock and the input's start (a replayed file's clock starts there; started
+        # before the collection, it ran ahead of the rows by the collection's length, and
+        # the block's first ticks were late)
+        quiet = NoCyclicGC().__enter__()
+        try:
+            self._restart_clock()
+            self.person.begin_block(sc, q_start)
+        except BaseException:
+            quiet.__exit__()  # an input that cannot start (a config without its person)
+            raise
         try:
             while k < n_rows:
                 now, late = self._wait_tick()

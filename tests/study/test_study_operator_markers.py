@@ -32,6 +32,7 @@ from study_helpers import (
 import pinfollow as pf
 from pinfollow.mocap import MarkerSet
 from pinfollow.mocap.synthetic import reaching, record
+from pinfollow.sim.trajectory import Trajectory
 from pinfollow.viz.snapshot import find_chromium
 
 pytest.importorskip("ezc3d")
@@ -103,6 +104,13 @@ def test_the_operator_sees_the_markers_of_a_replayed_trial(tmp_path):
     block = read_session(tmp_path / "study", "P01")["blocks"][0]
     assert 40 <= block["occluded_rows"] <= 55, block["occluded_rows"]
     assert 24 <= block["pose_held_rows"] <= 33, block["pose_held_rows"]
+    # and the replay kept time with the block: row k's hip and shoulder (the person's; the
+    # elbow follows in PC) are the trial's at t_k, a frame or two behind
+    traj = Trajectory.read_csv(tmp_path / "study" / "P01" / "PC" / "trajectory.csv")
+    motion = reaching(sc.robot.model, sc.q0, t)
+    lag = [np.min(np.abs(motion[(t <= tk + 1e-9) & (t >= tk - 0.06)][:, :2] - qk[:2]).max(axis=1))
+           for tk, qk in zip(traj.t, traj.q, strict=True)]  # fmt: skip
+    assert np.max(lag) < 1e-4, np.max(lag)
 
 
 @pytest.mark.slow
