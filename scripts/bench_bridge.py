@@ -1,28 +1,38 @@
 """Benchmark of the device bridge: timing at 1 kHz over UDP and LSL, memory, and metrics.
 
     python scripts/bench_bridge.py                    # 60 s at 1 kHz, then LSL and the configs
-    python scripts/bench_bridge.py --duration 600     # the 10-minute drift run
-    python scripts/bench_bridge.py --duration 3600 --only udp   # an hour: serve's memory
+    python scripts/bench_bridge.py --duration 600 --only udp   # the 10-minute drift run
     python scripts/bench_bridge.py --realtime         # serve and device with SCHED_FIFO
     python scripts/bench_bridge.py --only flood       # 1 kHz with and without a local flood
+    python scripts/bench_bridge.py --only udp --only lsl --save docs/bench_bridge.json
+    python scripts/bench_bridge.py --from docs/bench_bridge.json [--blocks DIR]
 
 Every measurement runs ``pinfollow serve`` and ``pinfollow device`` as two processes on
 127.0.0.1 and reads their timing.json. The baseline, measured in the same run, is a
 plain UDP echo between two Python processes at the same rate and datagram sizes: the
 bridge's latency is printed as a ratio to it.
 
-1. UDP at ``--rate`` (1 kHz) for ``--duration`` s with configs/experiment_3link.yaml:
+1. ``udp``: UDP at ``--rate`` (1 kHz) for ``--duration`` s with configs/experiment_3link.yaml:
    ticks answered in time, latency percentiles, the achieved rate and its drift (first
-   vs last tenth of the run), serve's resident memory over the run and its peak.
-2. The same over LSL (at most 60 s unless ``--lsl-duration``).
+   vs last tenth of the run), serve's resident memory over the run and its peak, and the
+   memory of a process that only imported pinfollow.
+2. ``lsl``: the same over LSL (at most 60 s unless ``--lsl-duration``).
 3. ``flood``: UDP at ``--rate`` for ``--flood-duration`` s (default 20) twice, alone and
    beside another local process that sends serve ``--flood-rate`` datagrams/s (default
    100 000; half random bytes, half measurements of a session serve does not know): the
    device's ticks answered in time and its latency, with and without the flood.
-4. configs/experiment_3link.yaml (50 Hz) and configs/human_prosthetic_elbow.yaml
+4. ``configs``: configs/experiment_3link.yaml (50 Hz) and configs/human_prosthetic_elbow.yaml
    (100 Hz), whole schedule: targets reached, and every metric of the device's log beside
    ``pinfollow run`` of the same config (must be within 10 %), and beside the same
    connection in one process with every answer in time (what late ticks change).
+
+``--save FILE`` adds the parts it ran to FILE (a JSON file of runs; a run of the same part,
+rate, duration and priority already there is replaced), each with its figures, the
+machine, the load average before and after it, the date and the priority, so that the
+normal and ``--realtime`` runs, or floods at two rates, live in one file. ``--from FILE``
+renders the report of docs/bridge.md from it; with ``--blocks DIR``, as the JSON object of
+the page's blocks (scripts/docblocks.py checks that the page shows them): ``timing`` (UDP
+and LSL, every priority), ``flood_<RATE>hz`` (each flood rate) and ``configs``.
 """
 
 from __future__ import annotations
@@ -200,14 +210,38 @@ def echo_baseline(rate: float, duration: float, size_out: int, size_back: int) -
     }
 
 
-def timing_report(title: str, dev: dict, srv: dict, samples: list, base: dict | None) -> dict:
-    lat = dev["latency_us"]
-    in_time = dev["in_time"] / dev["ticks"]
-    drift = dev["rate_drift"]
+def figures_of(dev: dict, srv: dict, samples: list[tuple[float, float]]) -> dict:
+    """What a run's two timing.json and serve's memory samples say, as saved (``--save``)."""
+    early = [m for t, m in samples if t >= 5][:5] or [m for _, m in samples[:1]]
+    late = [m for _, m in samples[-5:]]
+    return {
+        "ticks": dev["ticks"],
+        "in_time": dev["in_time"],
+        "late": dev["late"],
+        "dropped": dev["dropped"],
+        "overruns": dev["overruns"],
+        "latency_us": dev["latency_us"],
+        "rate_hz": dev["rate_hz"],
+        "target_rate_hz": dev["target_rate_hz"],
+        "drift": dev["rate_drift"],
+        "serve_latency_us": srv["latency_us"],
+        "serve_rss_mb": {
+            "after_5s": float(np.median(early)) if early else math.nan,
+            "end": float(np.median(late)) if late else math.nan,
+            "peak": srv["peak_rss_mb"],
+        },
+        "device_peak_rss_mb": dev["peak_rss_mb"],
+        "serve_rejected": sum(srv["rejected"].values()),
+    }
+
+
+def timing_report(title: str, f: dict, base: dict | None) -> None:
+    """Print one timing run."""
+    lat, drift, mem = f["latency_us"], f["drift"], f["serve_rss_mb"]
     print(f"\n## {title}")
-    late, dropped = dev["late"], dev["dropped"]
     print(
-        f"ticks {dev['ticks']}, answered in time {100 * in_time:.2f} % (late {late}, dropped {dropped})"
+        f"ticks {f['ticks']}, answered in time {100 * f['in_time'] / f['ticks']:.2f} % "
+        f"(late {f['late']}, dropped {f['dropped']})"
     )
     print(
         f"latency [us] p50 {lat['p50']:.0f}  p99 {lat['p99']:.0f}  p999 {lat['p999']:.0f}  "
@@ -216,23 +250,29 @@ def timing_report(title: str, dev: dict, srv: dict, samples: list, base: dict | 
            f"{lat['p50'] / base['p50']:.2f}, p99 {lat['p99'] / base['p99']:.2f})" if base else "")
     )  # fmt: skip
     print(
-        f"rate {dev['rate_hz']:.4f} Hz (target {dev['target_rate_hz']:g}); "
+        f"rate {f['rate_hz']:.4f} Hz (target {f['target_rate_hz']:g}); "
         f"first tenth {drift['first_hz']:.4f} Hz, last tenth {drift['last_hz']:.4f} Hz, "
-        f"drift {drift['relative']:+.2e}; overruns {dev['overruns']}"
+        f"drift {drift['relative']:+.2e}; overruns {f['overruns']}"
     )
-    own = srv["latency_us"]
+    own = f["serve_latency_us"]
     print(f"serve's own time per measurement [us] p50 {own['p50']:.0f}, p99 {own['p99']:.0f}")
-    if samples:
-        early = [m for t, m in samples if t >= 5][:5] or [samples[0][1]]
-        late = [m for _, m in samples[-5:]]
-        print(
-            f"serve RSS [MB]: {np.median(early):.1f} after 5 s, {np.median(late):.1f} at the end; "
-            f"peak {srv['peak_rss_mb']:.1f} (device peak {dev['peak_rss_mb']:.1f})"
-        )
-    return {
-        "in_time": in_time, "latency_us": lat, "rate_hz": dev["rate_hz"], "drift": drift,
-        "serve_peak_rss_mb": srv["peak_rss_mb"], "baseline": base,
-    }  # fmt: skip
+    print(
+        f"serve RSS [MB]: {mem['after_5s']:.1f} after 5 s, {mem['end']:.1f} at the end; "
+        f"peak {mem['peak']:.1f} (device peak {f['device_peak_rss_mb']:.1f})"
+    )
+
+
+def import_rss_mb() -> float:
+    """Resident memory of a Python process that imported pinfollow and nothing else [MB]."""
+    code = (
+        "import pinfollow, pathlib\n"
+        "for l in pathlib.Path('/proc/self/status').read_text().splitlines():\n"
+        "    if l.startswith('VmRSS:'): print(int(l.split()[1]) / 1024)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=ENV, check=True
+    )
+    return float(out.stdout.strip() or "nan")
 
 
 def in_process(config: Path, rate: float) -> dict:
@@ -277,6 +317,13 @@ def in_process(config: Path, rate: float) -> dict:
     return acc.result()
 
 
+#: What the docs say of each config's run.
+CONFIG_NOTES = {
+    "experiment_3link": "simulated participant",
+    "human_prosthetic_elbow": "3-D human",
+}
+
+
 def compare(config: Path, rate: float, out: Path) -> dict:
     """A whole schedule over UDP beside `pinfollow run` of the same config."""
     sys.path.insert(0, str(REPO))
@@ -307,6 +354,7 @@ def compare(config: Path, rate: float, out: Path) -> dict:
     head = f"{'metric':34s} {'pinfollow run':>13s} {'device':>12s} {'serve':>12s} {'in time':>12s}"
     print(head + f" {'device/run-1':>13s} {'in time/run-1':>14s}")
     worst = worst_ideal = 0.0
+    worst_key = worst_ideal_key = ""
     for key, ref in run.items():
         if key not in device:
             continue
@@ -314,24 +362,361 @@ def compare(config: Path, rate: float, out: Path) -> dict:
         rel = (d - ref) / ref if ref else (0.0 if d == 0 else math.inf)
         rel_i = (i - ref) / ref if ref else (0.0 if i == 0 else math.inf)
         if abs(ref) > 1e-9:
-            worst, worst_ideal = max(worst, abs(rel)), max(worst_ideal, abs(rel_i))
+            if abs(rel) > worst:
+                worst, worst_key = abs(rel), key
+            if abs(rel_i) > worst_ideal:
+                worst_ideal, worst_ideal_key = abs(rel_i), key
         print(
             f"{key:34s} {ref:13.6g} {d:12.6g} {served.get(key, math.nan):12.6g} {i:12.6g} "
             f"{100 * rel:12.2f}% {100 * rel_i:13.2f}%"
         )
-    verdict = "within 10 %" if worst <= 0.10 else "NOT within 10 %"
+    verdict = "within 10 %" if worst <= METRICS_WITHIN else "NOT within 10 %"
     print(
         f"largest difference {100 * worst:.2f} % ({verdict}); with every answer in time "
         f"(in process, serve's observation) {100 * worst_ideal:.2f} %"
     )
     return {
-        "reached": reached, "targets": len(ends), "worst_relative": worst,
-        "worst_relative_in_time": worst_ideal, "in_time": dev["in_time"] / dev["ticks"],
+        "config": f"configs/{config.name}", "rate_hz": rate, "ticks": dev["ticks"],
+        "in_time": dev["in_time"], "reached": int(reached), "targets": len(ends),
+        "schedule_s": scenario.n_steps / rate,
+        "worst_relative": worst, "worst_metric": worst_key,
+        "worst_relative_in_time": worst_ideal, "worst_metric_in_time": worst_ideal_key,
     }  # fmt: skip
 
 
+# --- saved runs (--save) and the blocks of docs/bridge.md (--from) ----------------------------
+
+#: The targets of the bridge at 1 kHz over UDP (issue 12): ticks answered in time, p99 latency,
+#: relative drift of the achieved rate over 10 minutes (10 ppm: 6 ms in 10 minutes), and the
+#: largest metric difference of a connection to `pinfollow run`.
+IN_TIME_TARGET = 0.99
+P99_TARGET_US = 1000.0
+DRIFT_TARGET = 1e-5
+DRIFT_RUN_S = 600.0
+METRICS_WITHIN = 0.10
+
+SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def n0(x: float) -> str:
+    """An integer figure with a space every three digits (``2 808``)."""
+    return f"{x:,.0f}".replace(",", " ")
+
+
+def pct(part: float, whole: float) -> str:
+    """``99.04 %``: a count as a percentage of another."""
+    return f"{100 * part / whole:.2f} %"
+
+
+def sci(x: float) -> str:
+    """``−8.7·10⁻⁷`` (0 as ``0``)."""
+    if x == 0 or not math.isfinite(x):
+        return f"{x:g}"
+    exp = math.floor(math.log10(abs(x)))
+    mant = x / 10**exp
+    sign = "−" if mant < 0 else ""
+    return f"{sign}{abs(mant):.1f}·10{str(exp).translate(SUPERSCRIPT)}"
+
+
+def signed(x: float, digits: int) -> str:
+    """``+1 147``, ``−0.6``: a difference with its sign."""
+    text = f"{abs(x):,.{digits}f}".replace(",", " ")
+    return ("−" if x < 0 else "+") + text
+
+
+def met(ok: bool) -> str:
+    """A verdict: ``met`` or ``not met``."""
+    return "met" if ok else "not met"
+
+
+def load_saved(path: Path) -> dict:
+    """A saved file (``{"runs": [...]}``), or an empty one when it does not exist."""
+    if not path.exists():
+        return {"runs": []}
+    saved = json.loads(path.read_text())
+    if not isinstance(saved, dict) or not isinstance(saved.get("runs"), list):
+        raise SystemExit(f"{path}: not a file of bench_bridge.py --save (no list 'runs')")
+    return saved
+
+
+def key_of(run: dict) -> tuple:
+    """What a saved run replaces: a run of the same part, rate, duration and priority."""
+    return (run["part"], run["rate_hz"], run["duration_s"], run["priority"])
+
+
+def save_runs(path: Path, runs: list[dict]) -> None:
+    """Add ``runs`` to the file, replacing runs of the same part, rate, duration and priority."""
+    saved = load_saved(path)
+    new = {key_of(r) for r in runs}
+    saved["runs"] = [r for r in saved["runs"] if key_of(r) not in new] + runs
+    saved["runs"].sort(key=lambda r: (r["part"], r["rate_hz"] or 0, r["duration_s"] or 0,
+                                      r["priority"]))  # fmt: skip
+    path.write_text(json.dumps(saved, indent=2, ensure_ascii=False) + "\n")
+
+
+def where(run: dict) -> str:
+    """``ended 2026-12-23 19:02 UTC, normal priority, load average 1.2 before → 1.9 after``.
+
+    The load average is the 1-minute one, before and after the part.
+    """
+    return (
+        f"ended {run['date']}, {run['priority']} priority, load average "
+        f"{run['load_before'][0]:.1f} before → {run['load_after'][0]:.1f} after"
+    )
+
+
+def machine_line(runs: list[dict]) -> str:
+    """The machine of the first run, in a line."""
+    m = runs[0]["machine"]
+    return f"{m['cpu']}, {m['cores']} cores, Python {m['python']}, kernels {m['kernels']}"
+
+
+def runs_of(saved: dict, part: str) -> list[dict]:
+    """The saved runs of one part (``udp``, ``lsl``, ``flood``, ``configs``)."""
+    return [r for r in saved["runs"] if r["part"] == part]
+
+
+def column_name(run: dict) -> str:
+    """A table column's name: priority and duration."""
+    prio = "`--realtime`" if run["priority"] == "realtime" else "normal priority"
+    return f"{prio}, {run['duration_s']:g} s"
+
+
+def timing_block(saved: dict) -> str:
+    """UDP and LSL at the timing rate: one column per UDP run, verdicts against the targets."""
+    udp = runs_of(saved, "udp")
+    lsl = {r["priority"]: r for r in runs_of(saved, "lsl")}
+    if not udp:
+        raise SystemExit("no udp run saved: python scripts/bench_bridge.py --only udp --save FILE")
+    rate = udp[0]["rate_hz"]
+    head = f"| {rate:g} Hz, `configs/experiment_3link.yaml` | " + " | ".join(
+        column_name(r) for r in udp
+    )
+    rows: list[tuple[str, list[str]]] = []
+
+    def row(label: str, cell) -> None:  # noqa: ANN001
+        rows.append((label, [cell(r) for r in udp]))
+
+    def lsl_row(label: str, cell) -> None:  # noqa: ANN001
+        rows.append(
+            (label, [cell(lsl[r["priority"]]) if r["priority"] in lsl else "" for r in udp])
+        )
+
+    f = lambda r: r["figures"]  # noqa: E731
+    row("UDP: ticks answered in time", lambda r: pct(f(r)["in_time"], f(r)["ticks"]))
+    row("UDP latency p50 / p99 / p999 [µs]", lambda r: " / ".join(
+        n0(f(r)["latency_us"][k]) for k in ("p50", "p99", "p999")))  # fmt: skip
+    row("UDP echo baseline p50 / p99 [µs] (same run, same priority)",
+        lambda r: f"{n0(r['baseline']['p50'])} / {n0(r['baseline']['p99'])}")  # fmt: skip
+    row("serve's own time per measurement p50 / p99 [µs]", lambda r: " / ".join(
+        n0(f(r)["serve_latency_us"][k]) for k in ("p50", "p99")))  # fmt: skip
+    row("achieved rate [Hz]; first / last tenth of the run; relative drift", lambda r: (
+        f"{f(r)['rate_hz']:.4f}; {f(r)['drift']['first_hz']:.4f} / "
+        f"{f(r)['drift']['last_hz']:.4f}; {sci(f(r)['drift']['relative'])}"))  # fmt: skip
+    row("ticks the device itself started more than a tick late (overruns)",
+        lambda r: n0(f(r)["overruns"]))  # fmt: skip
+    row("serve's resident memory after 5 s / at the end / peak [MB]", lambda r: " / ".join(
+        f"{f(r)['serve_rss_mb'][k]:.1f}" for k in ("after_5s", "end", "peak")))  # fmt: skip
+    lsl_row("LSL: ticks answered in time (run of …)", lambda r: (
+        f"{pct(f(r)['in_time'], f(r)['ticks'])} ({r['duration_s']:g} s)"))  # fmt: skip
+    lsl_row("LSL latency p50 / p99 / p999 [µs]", lambda r: " / ".join(
+        n0(f(r)["latency_us"][k]) for k in ("p50", "p99", "p999")))  # fmt: skip
+    row("measured", where)
+    lines = [head + " |", "|---|" + "---:|" * len(udp)]
+    lines += [f"| {label} | " + " | ".join(cells) + " |" for label, cells in rows]
+    lines += ["", f"Machine: {machine_line(udp)}. \"In time\": the answer arrived within 90 % "
+              "of the tick.", ""]  # fmt: skip
+    for r in udp:
+        fr = f(r)
+        ok_t = fr["in_time"] / fr["ticks"] >= IN_TIME_TARGET
+        ok_p = fr["latency_us"]["p99"] <= P99_TARGET_US
+        text = (
+            f"- UDP, {column_name(r)}: {pct(fr['in_time'], fr['ticks'])} of the ticks in time "
+            f"(target ≥ {100 * IN_TIME_TARGET:.0f} %: {met(ok_t)}), p99 "
+            f"{n0(fr['latency_us']['p99'])} µs (target ≤ {n0(P99_TARGET_US)} µs: {met(ok_p)})"
+        )
+        drift = fr["drift"]["relative"]
+        if r["duration_s"] >= DRIFT_RUN_S:
+            text += (
+                f", relative drift over {r['duration_s']:g} s {sci(drift)} (target |drift| ≤ "
+                f"{sci(DRIFT_TARGET)} over {DRIFT_RUN_S:g} s: {met(abs(drift) <= DRIFT_TARGET)})"
+            )
+        else:
+            text += (
+                f"; relative drift {sci(drift)} over {r['duration_s']:g} s (the target is over "
+                f"{DRIFT_RUN_S:g} s: `--duration {DRIFT_RUN_S:g}`)"
+            )
+        growth = fr["serve_rss_mb"]["end"] - fr["serve_rss_mb"]["after_5s"]
+        text += f"; serve's memory changed by {signed(growth, 1)} MB from 5 s to the end."
+        lines.append(text)
+        if r["priority"] in lsl:
+            lo = lsl[r["priority"]]["figures"]
+            run = lsl[r["priority"]]
+            lo = run["figures"]
+            d50 = lo["latency_us"]["p50"] - fr["latency_us"]["p50"]
+            d99 = lo["latency_us"]["p99"] - fr["latency_us"]["p99"]
+            lines.append(
+                f"- LSL, {column_name(run)}: {pct(lo['in_time'], lo['ticks'])} of the ticks in "
+                f"time; latency p50 {signed(d50, 0)} µs and p99 {signed(d99, 0)} µs against UDP; "
+                f"{where(run)}."
+            )
+    imported = [r["import_rss_mb"] for r in udp if "import_rss_mb" in r]
+    if imported:
+        lines.append(
+            f"- A Python process that only ran `import pinfollow` holds {imported[0]:.0f} MB "
+            "of that memory."
+        )
+    return "\n".join(lines)
+
+
+def flood_block(runs: list[dict]) -> str:
+    """One flood rate: alone and beside the flood, one column per priority."""
+    r0 = runs[0]
+    title = f"{r0['rate_hz']:g} Hz, {r0['duration_s']:g} s, `configs/experiment_3link.yaml`"
+    cols = [(r, side) for r in runs for side in ("alone", "flood")]
+    label = lambda r, side: (  # noqa: E731
+        ("alone" if side == "alone" else f"beside {n0(r['flood_rate'])} datagrams/s")
+        + ("" if len(runs) == 1 else f" ({column_name(r)})")
+    )
+    fig = lambda r, side: r["figures"][side]  # noqa: E731
+    rows = [
+        ("ticks answered in time", lambda r, s: pct(fig(r, s)["in_time"], fig(r, s)["ticks"])),
+        ("ticks dropped (never answered)", lambda r, s: n0(fig(r, s)["dropped"])),
+        ("achieved rate [Hz]", lambda r, s: f"{fig(r, s)['rate_hz']:.2f}"),
+        ("latency p50 / p99 / p999 [µs]", lambda r, s: " / ".join(
+            n0(fig(r, s)["latency_us"][k]) for k in ("p50", "p99", "p999"))),
+        ("ticks the device itself started more than a tick late (overruns)",
+         lambda r, s: n0(fig(r, s)["overruns"])),
+        ("serve's own time per measurement p50 / p99 [µs]", lambda r, s: " / ".join(
+            n0(fig(r, s)["serve_latency_us"][k]) for k in ("p50", "p99"))),
+        ("the flood's datagrams serve read (the kernel dropped the rest)",
+         lambda r, s: n0(fig(r, s)["serve_rejected"]) if s == "flood" else ""),
+        ("serve's resident memory after 5 s / at the end [MB]", lambda r, s: " / ".join(
+            f"{fig(r, s)['serve_rss_mb'][k]:.1f}" for k in ("after_5s", "end"))),
+    ]  # fmt: skip
+    lines = [
+        f"| {title} | " + " | ".join(label(r, s) for r, s in cols) + " |",
+        "|---|" + "---:|" * len(cols),
+    ]
+    lines += [
+        f"| {name} | " + " | ".join(cell(r, s) for r, s in cols) + " |" for name, cell in rows
+    ]
+    lines += ["", f"Machine: {machine_line(runs)}. The flood's sender, the device and serve share "
+              "its cores.", ""]  # fmt: skip
+    for r in runs:
+        a, f = fig(r, "alone"), fig(r, "flood")
+        late = f["ticks"] - f["in_time"]
+        dropped = a["dropped"] + f["dropped"]
+        growth = max(abs(x["serve_rss_mb"]["end"] - x["serve_rss_mb"]["after_5s"]) for x in (a, f))
+        text = f"- {where(r)[0].upper()}{where(r)[1:]}: " + (
+            "no tick was dropped" if dropped == 0 else f"{n0(dropped)} ticks were dropped"
+        )
+        text += (
+            f"; serve's memory moved by at most {growth:.1f} MB from 5 s to the end of a run; "
+            f"beside the flood {pct(f['in_time'], f['ticks'])} of the ticks were in time "
+            f"({pct(a['in_time'], a['ticks'])} alone)"
+        )
+        if late:
+            text += (
+                f", and of its {n0(late)} ticks not answered in time up to "
+                f"{n0(min(late, f['overruns']))} were ticks the device itself started more than "
+                "a tick late"
+            )
+        if min(a["rate_hz"], f["rate_hz"]) < 0.99 * a["target_rate_hz"]:
+            text += (
+                f"; the device itself kept {a['rate_hz']:.0f} Hz alone and {f['rate_hz']:.0f} Hz "
+                f"beside the flood, of its {a['target_rate_hz']:g} Hz"
+            )
+        lines.append(text + ".")
+    return "\n".join(lines)
+
+
+def configs_block(saved: dict) -> str:
+    """The metrics of whole schedules beside `pinfollow run`."""
+    runs = runs_of(saved, "configs")
+    lines = [
+        "| config | rate | targets reached | ticks in time | largest metric difference to "
+        "`pinfollow run` | … with every answer in time |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    notes = []
+    for run in runs:
+        for c in run["figures"]:
+            name = Path(c["config"]).stem
+            lines.append(
+                f"| `{c['config']}` ({c['schedule_s']:g} s, {CONFIG_NOTES.get(name, name)}) "
+                f"| {c['rate_hz']:g} Hz | {c['reached']} / {c['targets']} "
+                f"| {c['in_time']} / {c['ticks']} "
+                f"| {100 * c['worst_relative']:.2f} % (`{c['worst_metric']}`) "
+                f"| {100 * c['worst_relative_in_time']:.2f} % |"
+            )
+            ok = c["reached"] == c["targets"] and c["worst_relative"] <= METRICS_WITHIN
+            notes.append(
+                f"- `{name}`: {c['reached']} of {c['targets']} targets reached, metrics within "
+                f"{100 * c['worst_relative']:.2f} % of `pinfollow run` (target: every target "
+                f"reached, within {100 * METRICS_WITHIN:.0f} %: {met(ok)})."
+            )
+        notes.append(f"- Measured on {machine_line(runs)}; {where(run)}.")
+    return "\n".join([*lines, "", *notes])
+
+
+def blocks(saved: dict) -> dict[str, str]:
+    """The blocks of docs/bridge.md (scripts/docblocks.py), from the saved runs."""
+    out: dict[str, str] = {}
+    if runs_of(saved, "udp"):
+        out["timing"] = timing_block(saved)
+    floods: dict[float, list[dict]] = {}
+    for r in runs_of(saved, "flood"):
+        floods.setdefault(r["rate_hz"], []).append(r)
+    for rate, runs in sorted(floods.items()):
+        out[f"flood_{rate:g}hz"] = flood_block(runs)
+    if runs_of(saved, "configs"):
+        out["configs"] = configs_block(saved)
+    return out
+
+
+def fifo_allowed() -> bool:
+    """Whether this user may run a process with SCHED_FIFO (root, CAP_SYS_NICE, rtprio)."""
+    code = "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))"
+    return subprocess.run([sys.executable, "-c", code], capture_output=True).returncode == 0
+
+
+def machine() -> dict[str, str]:
+    """The machine, as bench_step.py records it (CPU, cores, Python, NumPy, Pinocchio, kernels)."""
+    sys.path.insert(0, str(REPO / "scripts"))
+    from bench_step import machine as step_machine
+
+    from pinfollow.fast import kernels
+
+    kernels.load()  # serve's kernels, as they load in serve (the cache is shared)
+    return step_machine()
+
+
+def run_record(part: str, rate: float | None, duration: float | None, load_before: tuple,
+               figures: object, **extra: object) -> dict:  # fmt: skip
+    """One saved run: its figures and what they were measured on."""
+    return {
+        "part": part,
+        "rate_hz": rate,
+        "duration_s": duration,
+        "priority": "realtime" if REALTIME else "normal",
+        "command": " ".join(["python", "scripts/bench_bridge.py", *sys.argv[1:]]),
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),  # the part's end
+        "load_before": list(load_before),
+        "load_after": list(os.getloadavg()),
+        "machine": MACHINE,
+        "figures": figures,
+        **extra,
+    }
+
+
+MACHINE: dict[str, str] = {}
+
+
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument(
         "--duration", type=float, default=60.0, help="seconds of the 1 kHz UDP run (600: 10 min)"
     )
@@ -354,34 +739,53 @@ def main() -> int:
     ap.add_argument(
         "--flood-rate", type=float, default=100_000.0, help="datagrams per second of the flood"
     )
-    ap.add_argument("--save", help="write the figures as JSON")
+    ap.add_argument("--save", metavar="FILE", help="add the runs' figures to FILE (JSON)")
     ap.add_argument("--realtime", action="store_true", help="run serve and device with --realtime")
+    ap.add_argument("--from", dest="saved", metavar="FILE", help="report saved runs (--save)")
+    ap.add_argument("--blocks", metavar="DIR", help="with --from: docs/bridge.md's blocks as JSON")
     args = ap.parse_args()
+    if args.saved:
+        rendered = blocks(load_saved(Path(args.saved)))
+        if args.blocks:
+            print(json.dumps(rendered, ensure_ascii=False))
+        else:
+            print("\n\n".join(f"## {name}\n\n{text}" for name, text in rendered.items()))
+        return 0
+    if args.blocks:
+        ap.error("--blocks renders saved runs: give --from FILE")
     if args.realtime:
+        if not fifo_allowed():
+            ap.error("--realtime: SCHED_FIFO is refused here (needs root, CAP_SYS_NICE or rtprio)")
         REALTIME.append("--realtime")
+    if args.save:
+        MACHINE.update(machine())
     parts = args.only or ["udp", "lsl", "flood", "configs"]
-    results: dict = {}
+    runs: list[dict] = []
     with tempfile.TemporaryDirectory() as tmp:
         tmp_p = Path(tmp)
         if "udp" in parts:
+            load = os.getloadavg()
             sizes = (32 + 8 * 3, 32 + 8 * 4)
             base = echo_baseline(args.rate, min(args.duration, 20.0), *sizes)
             dev, srv, samples = pair(EXPERIMENT, tmp_p / "udp", "udp", args.rate, args.duration)
-            results["udp"] = timing_report(
-                f"UDP loopback, {args.rate:g} Hz, {args.duration:g} s (experiment_3link)",
-                dev,
-                srv,
-                samples,
-                base,
-            )
+            fig = figures_of(dev, srv, samples)
+            title = f"UDP loopback, {args.rate:g} Hz, {args.duration:g} s (experiment_3link)"
+            timing_report(title, fig, base)
+            imported = import_rss_mb()
+            print(f"a process that only imported pinfollow: {imported:.1f} MB")
+            runs.append(run_record("udp", args.rate, args.duration, load, fig,
+                                   baseline=base, import_rss_mb=imported))  # fmt: skip
         if "lsl" in parts:
+            load = os.getloadavg()
             d = args.lsl_duration or min(60.0, args.duration)
             dev, srv, samples = pair(EXPERIMENT, tmp_p / "lsl", "lsl", args.rate, d)
-            results["lsl"] = timing_report(
-                f"LSL, {args.rate:g} Hz, {d:g} s (experiment_3link)", dev, srv, samples, None
-            )
+            fig = figures_of(dev, srv, samples)
+            timing_report(f"LSL, {args.rate:g} Hz, {d:g} s (experiment_3link)", fig, None)
+            runs.append(run_record("lsl", args.rate, d, load, fig))
         if "flood" in parts:
+            load = os.getloadavg()
             d = args.flood_duration
+            floods = {}
             for label, rate in (("alone", 0.0), ("flood", args.flood_rate)):
                 dev, srv, samples = pair(
                     EXPERIMENT, tmp_p / f"flood-{label}", "udp", args.rate, d, rate
@@ -389,17 +793,25 @@ def main() -> int:
                 title = f"UDP, {args.rate:g} Hz, {d:g} s, " + (
                     "no flood" if rate == 0 else f"beside a flood of {rate:g} datagrams/s"
                 )
-                results[f"flood_{label}"] = timing_report(title, dev, srv, samples, None)
+                floods[label] = figures_of(dev, srv, samples)
+                timing_report(title, floods[label], None)
                 if rate:
-                    read = sum(srv["rejected"].values())
                     print(
-                        f"serve read {read} of the flood's datagrams (the kernel dropped the rest)"
+                        f"serve read {floods[label]['serve_rejected']} of the flood's datagrams "
+                        "(the kernel dropped the rest)"
                     )
+            runs.append(run_record("flood", args.rate, d, load, floods,
+                                   flood_rate=args.flood_rate))  # fmt: skip
         if "configs" in parts:
-            results["experiment_3link"] = compare(EXPERIMENT, 50.0, tmp_p / "exp")
-            results["human_prosthetic_elbow"] = compare(HUMAN, 100.0, tmp_p / "human")
+            load = os.getloadavg()
+            configs = [
+                compare(EXPERIMENT, 50.0, tmp_p / "exp"),
+                compare(HUMAN, 100.0, tmp_p / "human"),
+            ]
+            runs.append(run_record("configs", None, None, load, configs))
     if args.save:
-        Path(args.save).write_text(json.dumps(results, indent=2, default=str) + "\n")
+        save_runs(Path(args.save), runs)
+        print(f"\nsaved {len(runs)} run(s) in {args.save}")
     return 0
 
 

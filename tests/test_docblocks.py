@@ -248,3 +248,89 @@ def test_the_fit_page_shows_measurements_only_in_blocks(tmp_path):
     cut.write_text(text[:start] + text[end:], encoding="utf-8")
     found = prose_figures(cut)
     assert found <= FIT_NOT_MEASURED, found - FIT_NOT_MEASURED
+
+
+BRIDGE = "python scripts/bench_bridge.py --from docs/bench_bridge.json"
+
+
+def _speed_section() -> str:
+    text = (REPO / "docs" / "bridge.md").read_text(encoding="utf-8")
+    return text.split("## Speed (", 1)[1].split("\n## ", 1)[0]
+
+
+def test_bridge_md_s_measured_figures_are_blocks_of_bench_bridge():
+    """Issue 23 item 1: bridge.md's timing, flood and metrics tables come from the saved runs."""
+    names = {b.name for b in BLOCKS if b.page.name == "bridge.md" and b.command == BRIDGE}
+    assert {"timing", "flood_100hz", "flood_1000hz", "configs"} <= names
+    prose = docblocks.BLOCK_RE.sub("", _speed_section())
+    assert not [line for line in prose.splitlines() if line.startswith("|")], (
+        "a hand-written table in bridge.md's Speed section"
+    )
+    assert not re.search(r"µs|\bMB\b|\d\.\d+ %|\d{3} Hz;", prose), (
+        "a measured figure in bridge.md's Speed prose, outside the generated blocks"
+    )
+
+
+def test_the_bridge_verdicts_follow_from_the_saved_figures(tmp_path):
+    """Render from a tampered copy of docs/bench_bridge.json: each verdict flips with its figure."""
+    saved = saved_json("bench_bridge.json")
+    made = render("bench_bridge", saved, tmp_path)
+    for run in saved["runs"]:  # every run states its date, load and machine
+        text = made["configs" if run["part"] == "configs" else "timing"]
+        if run["part"] == "flood":
+            text = made[f"flood_{run['rate_hz']:g}hz"]
+        assert run["date"] in text
+        assert f"load average {run['load_before'][0]:.1f} before" in text
+        assert run["machine"]["cpu"] in text
+    udp = next(r for r in saved["runs"] if r["part"] == "udp" and r["duration_s"] < 600)
+    fig = udp["figures"]
+    fig["in_time"], fig["latency_us"]["p99"] = fig["ticks"], 777.0
+    timing = render("bench_bridge", saved, tmp_path)["timing"]
+    assert (
+        "100.00 % of the ticks in time (target ≥ 99 %: met), p99 777 µs (target ≤ 1 000 µs: met)"
+        in timing
+    )
+    fig["in_time"], fig["latency_us"]["p99"] = round(0.985 * fig["ticks"]), 1001.0
+    timing = render("bench_bridge", saved, tmp_path)["timing"]
+    assert (
+        "98.50 % of the ticks in time (target ≥ 99 %: not met), p99 1 001 µs (target ≤ 1 000 µs: not met)"
+        in timing
+    )
+
+    long = next(r for r in saved["runs"] if r["part"] == "udp" and r["duration_s"] >= 600)
+    long["figures"]["drift"]["relative"] = 2e-5
+    assert (
+        "2.0·10⁻⁵ (target |drift| ≤ 1.0·10⁻⁵ over 600 s: not met)"
+        in render("bench_bridge", saved, tmp_path)["timing"]
+    )
+    long["figures"]["drift"]["relative"] = -3e-8
+    assert (
+        "−3.0·10⁻⁸ (target |drift| ≤ 1.0·10⁻⁵ over 600 s: met)"
+        in render("bench_bridge", saved, tmp_path)["timing"]
+    )
+
+    floods = [r for r in saved["runs"] if r["part"] == "flood" and r["rate_hz"] == 1000]
+    for r in floods:
+        r["figures"]["alone"]["dropped"] = r["figures"]["flood"]["dropped"] = 0
+    assert render("bench_bridge", saved, tmp_path)["flood_1000hz"].count(
+        "no tick was dropped"
+    ) == len(floods)
+    floods[0]["figures"]["flood"]["dropped"] = 7777
+    block = render("bench_bridge", saved, tmp_path)["flood_1000hz"]
+    assert block.count("no tick was dropped") == len(floods) - 1
+    assert "7 777 ticks were dropped" in block
+
+    (configs,) = [r for r in saved["runs"] if r["part"] == "configs"]
+    exp = configs["figures"][0]
+    exp["reached"], exp["worst_relative"] = exp["targets"], 0.012
+    assert (
+        "within 1.20 % of `pinfollow run` (target: every target reached, within 10 %: met)"
+        in (render("bench_bridge", saved, tmp_path)["configs"])
+    )
+    exp["worst_relative"] = 0.2
+    assert (
+        "within 20.00 % of `pinfollow run` (target: every target reached, within 10 %: not met)"
+        in (render("bench_bridge", saved, tmp_path)["configs"])
+    )
+    exp["worst_relative"], exp["reached"] = 0.012, exp["targets"] - 1
+    assert "within 10 %: not met" in render("bench_bridge", saved, tmp_path)["configs"]
