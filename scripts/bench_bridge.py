@@ -485,7 +485,9 @@ def column_name(run: dict) -> str:
 def timing_block(saved: dict) -> str:
     """UDP and LSL at the timing rate: one column per UDP run, verdicts against the targets."""
     udp = runs_of(saved, "udp")
-    lsl = {r["priority"]: r for r in runs_of(saved, "lsl")}
+    # the LSL run of the same command (priority and duration) as a UDP run
+    lsl = {(r["priority"], r["duration_s"]): r for r in runs_of(saved, "lsl")}
+    lsl_of = lambda r: lsl.get((r["priority"], r["duration_s"]))  # noqa: E731
     if not udp:
         raise SystemExit("no udp run saved: python scripts/bench_bridge.py --only udp --save FILE")
     rate = udp[0]["rate_hz"]
@@ -498,9 +500,7 @@ def timing_block(saved: dict) -> str:
         rows.append((label, [cell(r) for r in udp]))
 
     def lsl_row(label: str, cell) -> None:  # noqa: ANN001
-        rows.append(
-            (label, [cell(lsl[r["priority"]]) if r["priority"] in lsl else "" for r in udp])
-        )
+        rows.append((label, ["" if lsl_of(r) is None else cell(lsl_of(r)) for r in udp]))
 
     f = lambda r: r["figures"]  # noqa: E731
     row("UDP: ticks answered in time", lambda r: pct(f(r)["in_time"], f(r)["ticks"]))
@@ -549,9 +549,8 @@ def timing_block(saved: dict) -> str:
         growth = fr["serve_rss_mb"]["end"] - fr["serve_rss_mb"]["after_5s"]
         text += f"; serve's memory changed by {signed(growth, 1)} MB from 5 s to the end."
         lines.append(text)
-        if r["priority"] in lsl:
-            lo = lsl[r["priority"]]["figures"]
-            run = lsl[r["priority"]]
+        run = lsl_of(r)
+        if run is not None:
             lo = run["figures"]
             d50 = lo["latency_us"]["p50"] - fr["latency_us"]["p50"]
             d99 = lo["latency_us"]["p99"] - fr["latency_us"]["p99"]
@@ -576,7 +575,7 @@ def flood_block(runs: list[dict]) -> str:
     cols = [(r, side) for r in runs for side in ("alone", "flood")]
     label = lambda r, side: (  # noqa: E731
         ("alone" if side == "alone" else f"beside {n0(r['flood_rate'])} datagrams/s")
-        + ("" if len(runs) == 1 else f" ({column_name(r)})")
+        + ("" if len(runs) == 1 else f" ({column_name(r).split(',')[0]})")
     )
     fig = lambda r, side: r["figures"][side]  # noqa: E731
     rows = [
@@ -682,14 +681,27 @@ def fifo_allowed() -> bool:
 
 
 def machine() -> dict[str, str]:
-    """The machine, as bench_step.py records it (CPU, cores, Python, NumPy, Pinocchio, kernels)."""
-    sys.path.insert(0, str(REPO / "scripts"))
-    from bench_step import machine as step_machine
+    """The machine the runs measured: CPU, cores, versions, and how serve's kernels load."""
+    import platform
+    from importlib.metadata import version
 
+    cpu = platform.processor() or "?"
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.is_file():
+        names = [ln for ln in cpuinfo.read_text().splitlines() if ln.startswith("model name")]
+        cpu = names[0].split(":", 1)[1].strip() if names else cpu
     from pinfollow.fast import kernels
 
-    kernels.load()  # serve's kernels, as they load in serve (the cache is shared)
-    return step_machine()
+    kernels.load()  # as they load in serve (the on-disk cache is shared)
+    return {
+        "cpu": cpu,
+        "cores": str(os.cpu_count()),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "pinocchio": version("pin"),
+        "pinfollow": version("pinfollow"),
+        "kernels": kernels.status(),
+    }
 
 
 def run_record(part: str, rate: float | None, duration: float | None, load_before: tuple,
