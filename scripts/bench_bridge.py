@@ -53,6 +53,7 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO / "scripts"))
 EXPERIMENT = REPO / "configs" / "experiment_3link.yaml"
 HUMAN = REPO / "configs" / "human_prosthetic_elbow.yaml"
 ENV = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
@@ -235,6 +236,11 @@ def figures_of(dev: dict, srv: dict, samples: list[tuple[float, float]]) -> dict
     }
 
 
+def num(x: float | None, spec: str) -> str:
+    """A figure of timing.json, or ``—`` where it holds ``null`` (too short a run to say)."""
+    return "—" if x is None else format(x, spec)
+
+
 def timing_report(title: str, f: dict, base: dict | None) -> None:
     """Print one timing run."""
     lat, drift, mem = f["latency_us"], f["drift"], f["serve_rss_mb"]
@@ -250,9 +256,10 @@ def timing_report(title: str, f: dict, base: dict | None) -> None:
            f"{lat['p50'] / base['p50']:.2f}, p99 {lat['p99'] / base['p99']:.2f})" if base else "")
     )  # fmt: skip
     print(
-        f"rate {f['rate_hz']:.4f} Hz (target {f['target_rate_hz']:g}); "
-        f"first tenth {drift['first_hz']:.4f} Hz, last tenth {drift['last_hz']:.4f} Hz, "
-        f"drift {drift['relative']:+.2e}; overruns {f['overruns']}"
+        f"rate {num(f['rate_hz'], '.4f')} Hz (target {f['target_rate_hz']:g}); "
+        f"first tenth {num(drift['first_hz'], '.4f')} Hz, last tenth "
+        f"{num(drift['last_hz'], '.4f')} Hz, drift {num(drift['relative'], '+.2e')}; "
+        f"overruns {f['overruns']}"
     )
     own = f["serve_latency_us"]
     print(f"serve's own time per measurement [us] p50 {own['p50']:.0f}, p99 {own['p99']:.0f}")
@@ -408,8 +415,10 @@ def pct(part: float, whole: float) -> str:
     return f"{100 * part / whole:.2f} %"
 
 
-def sci(x: float) -> str:
+def sci(x: float | None) -> str:
     """``−8.7·10⁻⁷`` (0 as ``0``)."""
+    if x is None:
+        return "—"
     if x == 0 or not math.isfinite(x):
         return f"{x:g}"
     exp = math.floor(math.log10(abs(x)))
@@ -459,10 +468,16 @@ def where(run: dict) -> str:
 
     The load average is the 1-minute one, before and after the part.
     """
+    import benchmachine
+
+    load = {"load_before": run["load_before"][0], "load_after": run["load_after"][0]}
+    busy = benchmachine.busy({**load, "cores": int(run["machine"]["cores"])})
     return (
         f"ended {run['date']}, {run['priority']} priority, load average "
-        f"{run['load_before'][0]:.1f} before → {run['load_after'][0]:.1f} after"
-    )
+        f"{load['load_before']:.1f} before → {load['load_after']:.1f} after"
+        + (" (more than the cores: the processes timed waited for a core part of the time)"
+           if busy else "")
+    )  # fmt: skip
 
 
 def machine_line(runs: list[dict]) -> str:
@@ -511,8 +526,8 @@ def timing_block(saved: dict) -> str:
     row("serve's own time per measurement p50 / p99 [µs]", lambda r: " / ".join(
         n0(f(r)["serve_latency_us"][k]) for k in ("p50", "p99")))  # fmt: skip
     row("achieved rate [Hz]; first / last tenth of the run; relative drift", lambda r: (
-        f"{f(r)['rate_hz']:.4f}; {f(r)['drift']['first_hz']:.4f} / "
-        f"{f(r)['drift']['last_hz']:.4f}; {sci(f(r)['drift']['relative'])}"))  # fmt: skip
+        f"{num(f(r)['rate_hz'], '.4f')}; {num(f(r)['drift']['first_hz'], '.4f')} / "
+        f"{num(f(r)['drift']['last_hz'], '.4f')}; {sci(f(r)['drift']['relative'])}"))  # fmt: skip
     row("ticks the device itself started more than a tick late (overruns)",
         lambda r: n0(f(r)["overruns"]))  # fmt: skip
     row("serve's resident memory after 5 s / at the end / peak [MB]", lambda r: " / ".join(
@@ -537,9 +552,10 @@ def timing_block(saved: dict) -> str:
         )
         drift = fr["drift"]["relative"]
         if r["duration_s"] >= DRIFT_RUN_S:
+            steady = drift is not None and abs(drift) <= DRIFT_TARGET
             text += (
                 f", relative drift over {r['duration_s']:g} s {sci(drift)} (target |drift| ≤ "
-                f"{sci(DRIFT_TARGET)} over {DRIFT_RUN_S:g} s: {met(abs(drift) <= DRIFT_TARGET)})"
+                f"{sci(DRIFT_TARGET)} over {DRIFT_RUN_S:g} s: {met(steady)})"
             )
         else:
             text += (
@@ -680,26 +696,17 @@ def fifo_allowed() -> bool:
     return subprocess.run([sys.executable, "-c", code], capture_output=True).returncode == 0
 
 
-def machine() -> dict[str, str]:
-    """The machine the runs measured: CPU, cores, versions, and how serve's kernels load."""
-    import platform
-    from importlib.metadata import version
+def machine() -> dict[str, object]:
+    """The machine the runs measured (scripts/benchmachine.py) and how serve's kernels load."""
+    import benchmachine
 
-    cpu = platform.processor() or "?"
-    cpuinfo = Path("/proc/cpuinfo")
-    if cpuinfo.is_file():
-        names = [ln for ln in cpuinfo.read_text().splitlines() if ln.startswith("model name")]
-        cpu = names[0].split(":", 1)[1].strip() if names else cpu
     from pinfollow.fast import kernels
 
     kernels.load()  # as they load in serve (the on-disk cache is shared)
     return {
-        "cpu": cpu,
-        "cores": str(os.cpu_count()),
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "pinocchio": version("pin"),
-        "pinfollow": version("pinfollow"),
+        "cpu": benchmachine.cpu_model(),
+        "cores": os.cpu_count(),
+        **benchmachine.versions(),
         "kernels": kernels.status(),
     }
 
@@ -722,7 +729,7 @@ def run_record(part: str, rate: float | None, duration: float | None, load_befor
     }
 
 
-MACHINE: dict[str, str] = {}
+MACHINE: dict[str, object] = {}
 
 
 def main() -> int:

@@ -258,7 +258,7 @@ def _speed_section() -> str:
     return text.split("## Speed (", 1)[1].split("\n## ", 1)[0]
 
 
-def test_bridge_md_s_measured_figures_are_blocks_of_bench_bridge():
+def test_bridge_md_s_measured_figures_are_blocks_of_bench_bridge(tmp_path):
     """Issue 23 item 1: bridge.md's timing, flood and metrics tables come from the saved runs."""
     names = {b.name for b in BLOCKS if b.page.name == "bridge.md" and b.command == BRIDGE}
     assert {"timing", "flood_100hz", "flood_1000hz", "configs"} <= names
@@ -266,9 +266,10 @@ def test_bridge_md_s_measured_figures_are_blocks_of_bench_bridge():
     assert not [line for line in prose.splitlines() if line.startswith("|")], (
         "a hand-written table in bridge.md's Speed section"
     )
-    assert not re.search(r"µs|\bMB\b|\d\.\d+ %|\d{3} Hz;", prose), (
-        "a measured figure in bridge.md's Speed prose, outside the generated blocks"
-    )
+    section = tmp_path / "speed.md"
+    section.write_text(prose, encoding="utf-8")
+    # the targets (≥ 99 %, p99 ≤ 1 ms, within 10 %) and serve's read budget (20 per 10 ms)
+    assert prose_figures(section) <= {"99 %", "1 ms", "10 %", "10 ms"}, prose_figures(section)
 
 
 def test_the_bridge_verdicts_follow_from_the_saved_figures(tmp_path):
