@@ -335,3 +335,24 @@ def test_the_bridge_verdicts_follow_from_the_saved_figures(tmp_path):
     )
     exp["worst_relative"], exp["reached"] = 0.012, exp["targets"] - 1
     assert "within 10 %: not met" in render("bench_bridge", saved, tmp_path)["configs"]
+
+
+def test_the_fit_benchmark_s_verdicts_follow_from_the_saved_figures(tmp_path):
+    """personalisation.md's table, timing and verdicts are blocks of bench_fit's JSON; a
+    tampered copy (one person misidentified, one fit too slow) flips the verdicts."""
+    where = {(b.page.name, b.command, b.name) for b in BLOCKS}
+    command = "python scripts/bench_fit.py --from docs/bench_fit.json"
+    assert {("personalisation.md", command, n) for n in ("table", "timing", "verdicts")} <= where
+    saved = saved_json("bench_fit.json")
+    n = len(saved["rows"])
+    text = render("bench_fit", saved, tmp_path)["verdicts"]
+    assert f"within 30 % of the truth: {n} of {n}**" in text
+    saved["rows"][0]["k_hip_rel_error"] = 0.5
+    saved["rows"][1]["seconds"] = 121.0
+    saved["rows"][2]["hip_personal"] = 2 * saved["rows"][2]["hip_default"]
+    text = render("bench_fit", saved, tmp_path)["verdicts"]
+    assert (
+        f"within 30 % of the truth: {n - 1} of {n}**" in text and "(largest error 50.0 %)" in text
+    )
+    assert f"in ≤ 2 minutes on 2 cores: {n - 1} of {n}** (not met;" in text
+    assert f"never worse than the default's: {n - 1} of {n}** — not met" in text
