@@ -31,7 +31,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import functools
-import json
 import os
 import signal
 import subprocess
@@ -276,20 +275,13 @@ def main() -> int:
     parser.add_argument("--duration", type=float, default=200.0, help="simulated s per run")
     parser.add_argument("--repeat", type=int, default=2)
     parser.add_argument("--sweep-only", action="store_true", help="skip the fresh workers' part")
-    parser.add_argument("--save", metavar="FILE", help="save the timings (and the machine) as JSON")
-    parser.add_argument("--from", dest="saved", metavar="FILE", help="report saved timings")
-    parser.add_argument("--blocks", metavar="DIR", help="with --from: the docs' blocks as JSON")
+    benchmachine.add_saved_options(parser, "timings")
     args = parser.parse_args()
-    if args.saved:
-        saved = json.loads(Path(args.saved).read_text())
-        print(json.dumps(blocks(saved), ensure_ascii=False) if args.blocks else report(saved))
+    if benchmachine.show_saved(args, parser, blocks, report):
         return 0
-    if args.blocks:
-        parser.error("--blocks renders saved timings: give --from FILE")
     saved = measure(args)
     print(report(saved))
-    if args.save:
-        Path(args.save).write_text(json.dumps(saved, indent=2, ensure_ascii=False) + "\n")
+    benchmachine.save(args.save, saved)
     return 0
 
 

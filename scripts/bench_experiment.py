@@ -20,7 +20,6 @@ timing with the machine, its load average before and after, the date and the ver
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import subprocess
 import sys
@@ -127,20 +126,13 @@ def main() -> int:
     parser.add_argument("--participants", type=int, default=10)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repeat", type=int, default=1, help="timings of each (default 1)")
-    parser.add_argument("--save", metavar="FILE", help="save the timings (and the machine) as JSON")
-    parser.add_argument("--from", dest="saved", metavar="FILE", help="report saved timings")
-    parser.add_argument("--blocks", metavar="DIR", help="with --from: the docs' blocks as JSON")
+    benchmachine.add_saved_options(parser, "timings")
     args = parser.parse_args()
-    if args.saved:
-        saved = json.loads(Path(args.saved).read_text())
-        print(json.dumps(blocks(saved), ensure_ascii=False) if args.blocks else report(saved))
+    if benchmachine.show_saved(args, parser, blocks, report):
         return 0
-    if args.blocks:
-        parser.error("--blocks renders saved timings: give --from FILE")
     saved = measure(args.participants, args.seed, args.repeat)
     print(report(saved))
-    if args.save:
-        Path(args.save).write_text(json.dumps(saved, indent=2, ensure_ascii=False) + "\n")
+    benchmachine.save(args.save, saved)
     return 0
 
 

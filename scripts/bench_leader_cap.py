@@ -19,7 +19,6 @@ block from them (scripts/docblocks.py checks the page).
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import sys
 import time
@@ -102,20 +101,13 @@ def main() -> int:
     """Command line."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=15, help="runs of each variant")
-    parser.add_argument("--save", metavar="FILE", help="save the timings (and the machine) as JSON")
-    parser.add_argument("--from", dest="saved", metavar="FILE", help="report saved timings")
-    parser.add_argument("--blocks", metavar="DIR", help="with --from: the docs' blocks as JSON")
+    benchmachine.add_saved_options(parser, "timings")
     args = parser.parse_args()
-    if args.saved:
-        saved = json.loads(Path(args.saved).read_text())
-        print(json.dumps(blocks(saved), ensure_ascii=False) if args.blocks else report(saved))
+    if benchmachine.show_saved(args, parser, blocks, report):
         return 0
-    if args.blocks:
-        parser.error("--blocks renders saved timings: give --from FILE")
     saved = measure(args.repeats)
     print(report(saved))
-    if args.save:
-        Path(args.save).write_text(json.dumps(saved, indent=2, ensure_ascii=False) + "\n")
+    benchmachine.save(args.save, saved)
     return 0
 
 

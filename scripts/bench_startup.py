@@ -29,7 +29,6 @@ each target's verdict computed from the figures (scripts/docblocks.py checks the
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import shutil
 import statistics
@@ -196,16 +195,10 @@ def main() -> int:
     )
     parser.add_argument("--repeat", type=int, default=7, help="runs per figure (default 7)")
     parser.add_argument("--fresh", metavar="REQUIREMENT", help="install this in a fresh venv first")
-    parser.add_argument("--save", metavar="FILE", help="save the figures (and the machine) as JSON")
-    parser.add_argument("--from", dest="saved", metavar="FILE", help="report saved figures")
-    parser.add_argument("--blocks", metavar="DIR", help="with --from: the docs' blocks as JSON")
+    benchmachine.add_saved_options(parser, "figures")
     args = parser.parse_args()
-    if args.saved:
-        saved = json.loads(Path(args.saved).read_text())
-        print(json.dumps(blocks(saved), ensure_ascii=False) if args.blocks else report(saved))
+    if benchmachine.show_saved(args, parser, blocks, report):
         return 0
-    if args.blocks:
-        parser.error("--blocks renders saved figures: give --from FILE")
     load_before = benchmachine.load()
     with tempfile.TemporaryDirectory(prefix="pinfollow-startup-") as tmp:
         work = Path(tmp) / "work"
@@ -237,8 +230,7 @@ def main() -> int:
             "machine": benchmachine.machine(load_before, python),
         }
     print(report(saved))
-    if args.save:
-        Path(args.save).write_text(json.dumps(saved, indent=2, ensure_ascii=False) + "\n")
+    benchmachine.save(args.save, saved)
     return 0
 
 

@@ -328,18 +328,12 @@ def main() -> int:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--calls", type=int, default=4000, help="calls per figure (default 4000)")
-    parser.add_argument("--save", metavar="FILE", help="save the figures as JSON")
     parser.add_argument("--compare", nargs=2, metavar=("A", "B"), help="compare two saved runs")
     parser.add_argument("--models", nargs="*", choices=list(MODELS), help="only these models")
-    parser.add_argument("--from", dest="saved", metavar="FILE", help="report saved figures")
-    parser.add_argument("--blocks", metavar="DIR", help="with --from: the docs' blocks as JSON")
+    benchmachine.add_saved_options(parser, "figures")
     args = parser.parse_args()
-    if args.saved:
-        saved = json.loads(Path(args.saved).read_text())
-        print(json.dumps(blocks(saved), ensure_ascii=False) if args.blocks else report(saved))
+    if benchmachine.show_saved(args, parser, blocks, report):
         return 0
-    if args.blocks:
-        parser.error("--blocks renders saved figures: give --from FILE")
     if args.compare:
         print(compare(*args.compare))
         return 0
@@ -350,8 +344,7 @@ def main() -> int:
     results["trials"] = {name: bench_trial(*TRIALS[name]) for name in TRIALS}
     results["machine"] = machine(load_before)  # after the runs: how the kernels ran
     print(report(results))
-    if args.save:
-        Path(args.save).write_text(json.dumps(results, indent=2) + "\n")
+    benchmachine.save(args.save, results)
     return 0
 
 

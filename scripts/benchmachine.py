@@ -15,12 +15,14 @@ prints them as JSON).
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import platform
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 
@@ -95,6 +97,36 @@ def where(m: dict, timed: bool = True) -> str:
 def busy(m: dict) -> bool:
     """Whether the load average exceeded the number of cores, before or after."""
     return max(m["load_before"], m["load_after"]) > m["cores"]
+
+
+def add_saved_options(parser: argparse.ArgumentParser, what: str = "figures") -> None:
+    """``--save FILE``, ``--from FILE`` and ``--blocks DIR``: a benchmark's saved figures."""
+    parser.add_argument("--save", metavar="FILE", help=f"save the {what} (and the machine) as JSON")
+    parser.add_argument("--from", dest="saved", metavar="FILE", help=f"report saved {what}")
+    parser.add_argument("--blocks", metavar="DIR", help="with --from: the docs' blocks as JSON")
+
+
+def show_saved(
+    args: argparse.Namespace,
+    parser: argparse.ArgumentParser,
+    blocks: Callable[[dict], dict[str, str]],
+    report: Callable[[dict], str],
+) -> bool:
+    """With ``--from``: print the saved figures' report, or with ``--blocks`` the docs' blocks
+    as JSON (scripts/docblocks.py); returns whether it did (nothing is measured then)."""
+    if args.saved:
+        saved = json.loads(Path(args.saved).read_text())
+        print(json.dumps(blocks(saved), ensure_ascii=False) if args.blocks else report(saved))
+        return True
+    if args.blocks:
+        parser.error("--blocks renders saved figures: give --from FILE")
+    return False
+
+
+def save(path: str | None, saved: dict) -> None:
+    """Write the measured figures to ``path`` (``--save``) as JSON, when given."""
+    if path:
+        Path(path).write_text(json.dumps(saved, indent=2, ensure_ascii=False) + "\n")
 
 
 if __name__ == "__main__":
