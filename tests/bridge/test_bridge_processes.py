@@ -414,6 +414,7 @@ def test_bad_arguments_exit_2_with_a_message(tmp_path, capsys):
         assert needle in res.stderr and "Traceback" not in res.stderr, res.stderr
 
 
+@pytest.mark.slow  # the viewer beside serve: both are tested apart in CI
 def test_serve_with_the_live_view_follows_the_same(tmp_path):
     pytest.importorskip("meshcat")
     link = Link("udp")

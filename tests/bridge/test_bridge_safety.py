@@ -230,7 +230,7 @@ def _fake_serve(layout: p.Layout, answers, stop_event: threading.Event):
         np.nan,
         pytest.param(np.inf, marks=pytest.mark.slow),  # the same check as nan (isfinite)
         pytest.param(-np.inf, marks=pytest.mark.slow),
-        1e300,
+        pytest.param(1e300, marks=pytest.mark.slow),  # finite but beyond the limit: as limit+
         3.0 + 1e-9,
     ],
     ids=["nan", "inf", "-inf", "1e300", "limit+"],

@@ -24,6 +24,7 @@ def test_a_text_file_that_is_no_recording_is_not_echoed(named):
     assert first_line not in message and "columns:" not in message
 
 
+@pytest.mark.slow  # reads 200 000 rows for the comparison
 def test_only_the_samples_a_run_needs_are_read(tmp_path):
     rec = tmp_path / "long.csv"
     t = np.arange(200_000) * 0.02  # 4000 s at 50 Hz

@@ -204,6 +204,7 @@ def test_a_file_without_a_marker_of_the_set(config, tmp_path):
     assert "no marker SHOULDER, ELBOW, WRIST" in run.stderr and "Traceback" not in run.stderr
 
 
+@pytest.mark.slow  # waits for the LSL resolver to give up
 def test_no_stream_names_the_streams_seen(config, tmp_path):
     run = run_study(config, tmp_path / "o", "P06", "--input", "lsl", "--lsl-input",
                     f"nothing-{os.getpid()}", *LIVE, timeout=60)  # fmt: skip
