@@ -105,3 +105,25 @@ def stop(proc: subprocess.Popen) -> None:
     """End a child process this test started."""
     proc.terminate()
     proc.wait(timeout=10)
+
+
+def page_up(port: int) -> bool:
+    """Whether the study's page server on 127.0.0.1:``port`` answers ``GET /`` with 200."""
+    import http.client
+
+    try:
+        conn = http.client.HTTPConnection("127.0.0.1", port, timeout=2)
+        conn.request("GET", "/")
+        return conn.getresponse().status == 200
+    except OSError:
+        return False
+
+
+def post_command(port: int, action: str) -> int:
+    """POST an operator's action (start, pause, ...) to ``/command``; the HTTP status."""
+    import http.client
+
+    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=5)
+    conn.request("POST", "/command", json.dumps({"action": action}),
+                 {"Content-Type": "application/json"})  # fmt: skip
+    return conn.getresponse().status

@@ -16,6 +16,7 @@ import pytest
 from study_helpers import (
     REVEALING,
     free_port,
+    page_up,
     read_session,
     short_config,
     study_command,
@@ -63,7 +64,7 @@ def test_the_operator_runs_pauses_repeats_and_aborts_a_session(tmp_path):
     page = operator = None
     try:
         base = f"http://127.0.0.1:{port}"
-        wait_for(lambda: _up(port), 60, "the pages' server")
+        wait_for(lambda: page_up(port), 60, "the pages' server")
         page = Browser(base + "/")
         operator = Browser(base + "/operator")
         page.evaluate(COLLECT)
@@ -137,14 +138,3 @@ def test_the_operator_runs_pauses_repeats_and_aborts_a_session(tmp_path):
     # nothing the participant's page got or showed names a condition
     assert seen and not REVEALING.search(seen), REVEALING.search(seen)
     assert not REVEALING.search(shown)
-
-
-def _up(port):
-    import http.client
-
-    try:
-        conn = http.client.HTTPConnection("127.0.0.1", port, timeout=2)
-        conn.request("GET", "/")
-        return conn.getresponse().status == 200
-    except OSError:
-        return False

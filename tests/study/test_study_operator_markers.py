@@ -10,7 +10,6 @@ time, and the log is checked against when the markers were hidden.
 
 from __future__ import annotations
 
-import json
 import os
 import re
 import subprocess
@@ -22,6 +21,8 @@ from study_helpers import (
     free_port,
     launch_mocap_outlet,
     outlet_ready,
+    page_up,
+    post_command,
     read_session,
     short_config,
     stop,
@@ -90,7 +91,7 @@ def test_the_operator_sees_the_markers_of_a_replayed_trial(tmp_path):
         wait_for(lambda: _text(operator, "participant") == "P01", 30, "the operator's status")
         assert _text(operator, "markers") == "–"  # no marker seen before the block
         operator.evaluate(LOG)
-        assert _post(port, "start") == 200
+        assert post_command(port, "start") == 200
         log = wait_for(lambda: _cycle(operator), 20, "WRIST and HIP hidden and seen again")
         _, err = proc.communicate(timeout=30)
     finally:
@@ -139,7 +140,7 @@ def test_the_operator_sees_the_markers_of_a_live_stream(tmp_path):
         wait_for(lambda: "residual" in _text(operator, "markers"), 30, "the markers' quality")
         operator.evaluate(LOG)
         log = wait_for(lambda: _cycle(operator), 10, "WRIST and HIP hidden and seen again")
-        assert _post(port, "abort") == 200
+        assert post_command(port, "abort") == 200
         _, err = proc.communicate(timeout=30)
         assert proc.returncode == 1, err  # aborted before the first block
     finally:
@@ -182,7 +183,7 @@ def _check(log, hidden):
 
 
 def _open_operator(page, proc, port):
-    wait_for(lambda: proc.poll() is not None or _up(port), 60, "the pages' server")
+    wait_for(lambda: proc.poll() is not None or page_up(port), 60, "the pages' server")
     assert proc.poll() is None, proc.communicate()[1]
     page.navigate(f"http://127.0.0.1:{port}/operator")
 
@@ -218,23 +219,3 @@ def _cycle(page):
 def _whole(log, marker):
     """The spells of ``marker`` seen from their start to their end."""
     return [sp for sp in _spells(log, marker) if sp[0] is not log[0] and sp[-1] is not log[-1]]
-
-
-def _post(port, action):
-    import http.client
-
-    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=5)
-    conn.request("POST", "/command", json.dumps({"action": action}),
-                 {"Content-Type": "application/json"})  # fmt: skip
-    return conn.getresponse().status
-
-
-def _up(port):
-    import http.client
-
-    try:
-        conn = http.client.HTTPConnection("127.0.0.1", port, timeout=2)
-        conn.request("GET", "/")
-        return conn.getresponse().status == 200
-    except OSError:
-        return False

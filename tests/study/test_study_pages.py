@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import http.client
 import json
 import subprocess
 import time
@@ -14,6 +13,8 @@ from study_helpers import (
     REPO,
     REVEALING,
     free_port,
+    page_up,
+    post_command,
     read_session,
     short_config,
     study_command,
@@ -53,13 +54,6 @@ def _expected_pixel(scene, canvas, point):
     return w / 2 + s * (point[0] - cx), h / 2 - s * (point[1] - cy)
 
 
-def _post(port, action):
-    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=5)
-    conn.request("POST", "/command", json.dumps({"action": action}),
-                 {"Content-Type": "application/json"})  # fmt: skip
-    return conn.getresponse().status
-
-
 def _state_at(browser, t_min):
     js = (
         f"(latest && latest.mode === 'block' && latest.t >= {t_min} && latest.seq === drawnSeq)"
@@ -82,13 +76,13 @@ def test_the_page_shows_the_chain_and_the_target_on_schedule(tmp_path):
     )  # fmt: skip
     browser = None
     try:
-        wait_for(lambda: _get_ok(port), 30, "the page's server")
+        wait_for(lambda: page_up(port), 30, "the page's server")
         browser = Browser(f"http://127.0.0.1:{port}/")
         wait_for(lambda: browser.evaluate("scene !== null"), 30, "the scene")
         waiting = browser.screenshot(tmp_path / "wait.png")
         # the wait screen: neither the target nor the hand yet
         assert _pixels(waiting, TARGET_RGB)[0] == 0 and _pixels(waiting, HAND_RGB)[0] == 0
-        assert _post(port, "start") == 200
+        assert post_command(port, "start") == 200
         scene = browser.evaluate("scene")
         canvas = tuple(browser.evaluate("[canvas.width, canvas.height]"))
         shots = []
@@ -127,15 +121,6 @@ def test_the_page_shows_the_chain_and_the_target_on_schedule(tmp_path):
     assert block["page_fps"]["reports"] >= 3 and block["page_fps"]["median"] > 0
     lat = block["latency_ms"]["command_to_frame"]
     assert lat["p50"] is not None and 0 < lat["p50"] <= lat["p99"]
-
-
-def _get_ok(port):
-    try:
-        conn = http.client.HTTPConnection("127.0.0.1", port, timeout=2)
-        conn.request("GET", "/")
-        return conn.getresponse().status == 200
-    except OSError:
-        return False
 
 
 def _short_human(tmp_path, targets=2, hold=HOLD_3D):
@@ -190,14 +175,14 @@ def test_the_3d_page_shows_the_chain_and_the_target_on_schedule(tmp_path):
     )  # fmt: skip
     browser = None
     try:
-        wait_for(lambda: _get_ok(port), 60, "the page's server")
+        wait_for(lambda: page_up(port), 60, "the page's server")
         browser = Browser(f"http://127.0.0.1:{port}/")
         wait_for(lambda: browser.evaluate("scene !== null"), 30, "the scene")
         browser.evaluate(COLLECT)  # every event a page gets, from here to the session's end
         assert browser.evaluate("document.body.dataset.view") == "3d"
         scene = browser.evaluate("scene")
         assert scene["dims"] == 3 and scene["axes"] == ["x", "y", "z"]
-        assert _post(port, "start") == 200
+        assert post_command(port, "start") == 200
         canvas = tuple(browser.evaluate("[canvas.width, canvas.height]"))
         drawn = []
         for i, want in enumerate(targets):
